@@ -1,0 +1,104 @@
+"""Making Gymnasium environments, with validation and seeding.
+
+Every learner in the package gets its environments from here, so that an
+unknown id or an unsupported space fails the same way everywhere: with a
+one-line message that names the problem and the fix.
+
+>>> env = make_env("CartPole-v1", seed=0)
+>>> env.observation_space.shape, env.action_space.n
+((4,), np.int64(2))
+>>> make_env("CartPol-v1")
+Traceback (most recent call last):
+...
+rlcourse.errors.UnknownEnvError: unknown environment id 'CartPol-v1'; did you mean 'CartPole-v1'? (gymnasium.pprint_registry() lists every id)
+"""
+
+from __future__ import annotations
+
+import difflib
+
+import gymnasium as gym
+import numpy as np
+
+from rlcourse.errors import UnknownEnvError, UnsupportedSpaceError
+
+__all__ = [
+    "check_env_id",
+    "make_env",
+    "make_vec_env",
+    "discrete_actions",
+    "flat_observations",
+]
+
+
+def check_env_id(env_id: str) -> gym.envs.registration.EnvSpec:
+    """Return Gymnasium's spec for ``env_id``, or raise :class:`UnknownEnvError`."""
+    if not isinstance(env_id, str) or env_id not in gym.registry:
+        close = difflib.get_close_matches(str(env_id), list(gym.registry), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise UnknownEnvError(
+            f"unknown environment id {env_id!r}{hint} "
+            "(gymnasium.pprint_registry() lists every id)"
+        )
+    return gym.spec(env_id)
+
+
+def _make(env_id: str, **kwargs) -> gym.Env:
+    check_env_id(env_id)
+    try:
+        return gym.make(env_id, **kwargs)
+    except gym.error.DependencyNotInstalled as err:
+        raise UnknownEnvError(
+            f"environment {env_id!r} needs a package that is not installed: {err}"
+        ) from None
+
+
+def make_env(env_id: str, seed: int | None = None, **kwargs) -> gym.Env:
+    """Make one environment and seed its first reset and its action space.
+
+    Gymnasium seeds an env through its first ``reset(seed=...)``; later resets
+    continue the same random stream, so one seed fixes every episode of a run.
+    ``kwargs`` go to :func:`gymnasium.make` (e.g. ``render_mode="rgb_array"``).
+    """
+    env = _make(env_id, **kwargs)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    return env
+
+
+def make_vec_env(env_id: str, num_envs: int, seed: int | None = None) -> gym.vector.VectorEnv:
+    """Make ``num_envs`` copies of an env behind Gymnasium's vector API.
+
+    Envs that ship a native vectorized implementation (CartPole does: all
+    copies step together in NumPy) use it; others run one after another in a
+    :class:`gymnasium.vector.SyncVectorEnv`, whose copy ``i`` is seeded with
+    ``seed + i`` (a native vector env draws all copies from one stream seeded
+    with ``seed``). The first reset is done here, seeded. Autoreset follows Gymnasium 1.x's default: the step after an
+    episode ends resets that copy.
+    """
+    spec = check_env_id(env_id)
+    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
+    envs.reset(seed=seed)
+    envs.action_space.seed(seed)
+    return envs
+
+
+def discrete_actions(space: gym.Space, env_id: str, algo: str) -> int:
+    """Return the number of actions of a ``Discrete`` space, or explain the refusal."""
+    if isinstance(space, gym.spaces.Discrete) and int(space.start) == 0:
+        return int(space.n)
+    raise UnsupportedSpaceError(
+        f"{algo} here needs a Discrete action space, but {env_id} has {space}; "
+        "pick an env with discrete actions (CartPole-v1, Acrobot-v1, LunarLander-v3)"
+    )
+
+
+def flat_observations(space: gym.Space, env_id: str, algo: str) -> int:
+    """Return the size of a flat ``Box`` observation space, or explain the refusal."""
+    if isinstance(space, gym.spaces.Box) and len(space.shape) == 1 and np.issubdtype(space.dtype, np.floating):
+        return int(space.shape[0])
+    raise UnsupportedSpaceError(
+        f"{algo} here needs a flat Box observation space (a vector of floats), but "
+        f"{env_id} has {space}; flatten it with gymnasium.wrappers.FlattenObservation first"
+    )

@@ -1,0 +1,107 @@
+"""The evaluation protocol: when is an environment "solved"?
+
+Every learner in the course is judged the same way (``shared/BENCHMARKS.md``):
+at each evaluation point, play ``episodes`` fresh episodes (20 by default) on
+a separate evaluation env with its own seed, acting with the distribution's
+mode (the argmax for discrete actions); the env counts as solved when their
+mean return reaches the threshold below.
+
+The episodes of one evaluation run side by side in a vector env, so an
+evaluation of CartPole costs one batched forward pass per time step rather
+than one per episode and step.
+
+>>> SOLVED_AT["CartPole-v1"]
+475.0
+>>> evaluator = Evaluator("CartPole-v1", episodes=5, seed=123)
+>>> result = evaluator(lambda obs: (obs[:, 2] > 0).astype(int))  # push towards the lean
+>>> result.episodes, bool(result.mean > 25)
+(5, True)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlcourse.envs import check_env_id, make_vec_env
+
+__all__ = ["SOLVED_AT", "EVAL_SEED_OFFSET", "solved_threshold", "EvalResult", "Evaluator", "evaluate"]
+
+#: Mean return over 20 greedy evaluation episodes at which an env counts as solved.
+SOLVED_AT = {"CartPole-v1": 475.0, "Pendulum-v1": -200.0, "Acrobot-v1": -100.0}
+
+#: An evaluation env for a run with seed ``s`` is seeded with ``s + EVAL_SEED_OFFSET``,
+#: far away from every training seed.
+EVAL_SEED_OFFSET = 1_000_000
+
+
+def solved_threshold(env_id: str) -> float | None:
+    """The protocol's threshold for ``env_id``, else Gymnasium's ``reward_threshold`` (may be None)."""
+    if env_id in SOLVED_AT:
+        return SOLVED_AT[env_id]
+    return check_env_id(env_id).reward_threshold
+
+
+@dataclass(frozen=True)
+class EvalResult:
+    """The returns of one evaluation, one per episode."""
+
+    returns: np.ndarray
+
+    @property
+    def episodes(self) -> int:
+        return len(self.returns)
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.returns))
+
+    @property
+    def std(self) -> float:
+        return float(np.std(self.returns))
+
+
+class Evaluator:
+    """Plays ``episodes`` episodes at a time on its own vector env.
+
+    The env is seeded once, when the evaluator is made; each call continues its
+    random stream, so every evaluation sees fresh initial states and a fixed
+    seed gives the same sequence of evaluations.
+
+    Args:
+        env_id: the Gymnasium id.
+        episodes: episodes per evaluation, all played at once.
+        seed: seed of the evaluation env (use one no training env uses).
+    """
+
+    def __init__(self, env_id: str, episodes: int = 20, seed: int = EVAL_SEED_OFFSET):
+        if episodes < 1:
+            raise ValueError(f"episodes must be at least 1, got {episodes}")
+        self.env_id, self.episodes = env_id, int(episodes)
+        self.envs = make_vec_env(env_id, self.episodes, seed=seed)
+
+    def __call__(self, act: Callable[[np.ndarray], np.ndarray]) -> EvalResult:
+        """Play one episode per copy with ``act`` (a batch of observations to a batch of actions)."""
+        obs, _ = self.envs.reset()
+        returns = np.zeros(self.episodes)
+        done = np.zeros(self.episodes, dtype=bool)
+        while not done.all():
+            obs, reward, terminated, truncated, _ = self.envs.step(act(obs))
+            returns += np.where(done, 0.0, reward)
+            done |= terminated | truncated
+        return EvalResult(returns)
+
+    def close(self) -> None:
+        self.envs.close()
+
+
+def evaluate(act: Callable[[np.ndarray], np.ndarray], env_id: str, episodes: int = 20,
+             seed: int = EVAL_SEED_OFFSET) -> EvalResult:
+    """One evaluation of ``episodes`` fresh episodes; see :class:`Evaluator`."""
+    evaluator = Evaluator(env_id, episodes, seed)
+    try:
+        return evaluator(act)
+    finally:
+        evaluator.close()

@@ -1,0 +1,103 @@
+"""Figures: learning curves, bands across seeds, and animations of an agent.
+
+This module imports matplotlib; the rest of the package does not. Every
+function draws on an ``ax`` you pass (so a chapter can lay out its own
+figures) or returns a :class:`matplotlib.figure.Figure` made without pyplot
+(so the command line never needs a display).
+"""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+__all__ = ["smooth", "plot_learning_curve", "plot_median_band", "learning_curve_figure", "record_episode_gif"]
+
+
+def smooth(y: Sequence[float], window: int = 10) -> np.ndarray:
+    """Trailing moving average over ``window`` points (shorter at the start), same length as ``y``.
+
+    >>> smooth([0, 2, 4, 6], window=2)
+    array([0., 1., 3., 5.])
+    """
+    y = np.asarray(y, dtype=np.float64)
+    cumsum = np.concatenate([[0.0], np.cumsum(y)])
+    idx = np.arange(1, len(y) + 1)
+    lo = np.maximum(idx - window, 0)
+    return (cumsum[idx] - cumsum[lo]) / (idx - lo)
+
+
+def plot_learning_curve(ax: Axes, result, label: str | None = None, color: str | None = None,
+                        threshold: float | None = None) -> Axes:
+    """Training returns per episode (faint), their moving average, and the greedy evaluations (dots)."""
+    episodes = np.arange(1, len(result.episode_returns) + 1)
+    (line,) = ax.plot(episodes, smooth(result.episode_returns), color=color, label=label or "training (moving avg.)")
+    ax.plot(episodes, result.episode_returns, color=line.get_color(), alpha=0.2, lw=0.8)
+    if result.evaluations:
+        ev = result.evaluations
+        ax.plot([e["episode"] for e in ev], [e["mean"] for e in ev], "o", ms=3, color=line.get_color(),
+                label=None if label else "greedy evaluation (20 episodes)")
+    if threshold is not None:
+        ax.axhline(threshold, color="grey", ls="--", lw=1, label=f"solved ({threshold:g})")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("return")
+    return ax
+
+
+def plot_median_band(ax: Axes, curves: np.ndarray, x: Sequence[float] | None = None, label: str | None = None,
+                     color: str | None = None, quantiles: tuple[float, float] = (0.25, 0.75)) -> Axes:
+    """Median across seeds of ``curves`` (shape ``(n_seeds, T)``) with a band between two quantiles."""
+    curves = np.asarray(curves, dtype=np.float64)
+    x = np.arange(1, curves.shape[1] + 1) if x is None else np.asarray(x)
+    lo, hi = np.quantile(curves, quantiles, axis=0)
+    (line,) = ax.plot(x, np.median(curves, axis=0), color=color, label=label)
+    ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.25, lw=0)
+    return ax
+
+
+def learning_curve_figure(result, title: str = "", threshold: float | None = None) -> Figure:
+    """A stand-alone figure of :func:`plot_learning_curve`, e.g. to save as PNG."""
+    fig = Figure(figsize=(6, 3.5), layout="constrained")
+    ax = fig.add_subplot()
+    plot_learning_curve(ax, result, threshold=threshold)
+    ax.set_title(title)
+    ax.legend(loc="lower right", fontsize=8)
+    return fig
+
+
+def record_episode_gif(env_id: str, act: Callable[[np.ndarray], int], path, seed: int = 0, max_steps: int = 500,
+                       every: int = 2, fps: int = 25, width: int = 300) -> dict:
+    """Play one episode with ``act`` (an observation to an action), and save every ``every``-th frame as a GIF.
+
+    Returns ``{"return": ..., "steps": ..., "frames": ...}`` for the recorded episode.
+    """
+    import os
+
+    from PIL import Image
+
+    from rlcourse.envs import make_env
+
+    # Gymnasium renders with pygame, whose sound system is of no use here and
+    # complains on machines without a sound server; a default, not an override.
+    os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+    env = make_env(env_id, seed=seed, render_mode="rgb_array")
+    obs, _ = env.reset()
+    frames, total, steps, done = [], 0.0, 0, False
+    while not done and steps < max_steps:
+        if steps % every == 0:
+            frames.append(env.render())
+        obs, reward, terminated, truncated, _ = env.step(act(obs))
+        total += float(reward)
+        steps += 1
+        done = terminated or truncated
+    frames.append(env.render())
+    env.close()
+    images = [Image.fromarray(f) for f in frames]
+    height = round(images[0].height * width / images[0].width)
+    images = [im.resize((width, height)).convert("P", palette=Image.Palette.ADAPTIVE, colors=32) for im in images]
+    images[0].save(pathlib.Path(path), save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+    return {"return": total, "steps": steps, "frames": len(images)}

@@ -1,0 +1,181 @@
+r"""REINFORCE (Williams, 1992): the Monte Carlo policy gradient.
+
+Repeat until solved or out of budget:
+
+1. roll out one episode :math:`s_0, a_0, r_0, \dots, s_{T-1}, a_{T-1}, r_{T-1}`
+   with :math:`a_t \sim \pi_\phi(\cdot \mid s_t)`;
+2. compute the returns :math:`R_t = r_t + \gamma R_{t+1}` backwards
+   (:func:`rlcourse.returns.discounted_returns`) and normalize them;
+3. take one Adam step on :math:`L(\phi) = -\sum_t \log \pi_\phi(a_t \mid s_t) R_t`
+   (:func:`rlcourse.losses.reinforce_loss`);
+4. every ``eval_every`` episodes, evaluate the greedy policy by the protocol
+   (:mod:`rlcourse.evaluation`).
+
+Acting needs no gradient, so the rollout runs under ``torch.no_grad`` and the
+log-probabilities are recomputed in one batched forward pass of the whole
+episode at update time: the same numbers, at a fraction of the per-step cost.
+
+>>> result = train(Config(seed=0, max_episodes=20))
+>>> result.episodes, len(result.evaluations)
+(20, 2)
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+
+from rlcourse.envs import discrete_actions, flat_observations, make_env
+from rlcourse.errors import ConfigError
+from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
+from rlcourse.losses import reinforce_loss
+from rlcourse.nets import CategoricalPolicy, check_hidden
+from rlcourse.returns import check_gamma, discounted_returns, normalize
+
+__all__ = ["Config", "Result", "train"]
+
+
+@dataclass
+class Config:
+    """Hyperparameters of a REINFORCE run; every field is checked when the config is made."""
+
+    env_id: str = "CartPole-v1"
+    """Gymnasium id; needs flat Box observations and Discrete actions."""
+    seed: int = 0
+    """Seeds the network, the action sampling and the training env; the evaluation env gets ``seed + 1_000_000``."""
+    gamma: float = 0.99
+    r"""Discount :math:`\gamma \in [0, 1]`."""
+    lr: float = 0.004
+    r"""Adam's learning rate :math:`\alpha > 0`."""
+    hidden: tuple[int, ...] = (16, 16)
+    """Hidden layer sizes of the policy network."""
+    normalize_returns: bool = True
+    r"""Use :math:`(R_t - \bar R) / \sigma_R` in the loss instead of :math:`R_t`."""
+    max_episodes: int = 400
+    """Training budget in episodes."""
+    eval_every: int = 10
+    """Evaluate the greedy policy every this many episodes."""
+    eval_episodes: int = 20
+    """Episodes per evaluation."""
+    stop_when_solved: bool = True
+    """Stop at the first evaluation that reaches the env's threshold."""
+
+    def __post_init__(self):
+        self.gamma = check_gamma(self.gamma)
+        self.hidden = check_hidden(self.hidden)
+        if not self.lr > 0:
+            raise ConfigError(f"the learning rate must be positive, got {self.lr}")
+        for name in ("max_episodes", "eval_every", "eval_episodes"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        env = make_env(self.env_id)  # an unknown id or an unsupported space fails here, not mid-run
+        try:
+            flat_observations(env.observation_space, self.env_id, "REINFORCE")
+            discrete_actions(env.action_space, self.env_id, "REINFORCE")
+        finally:
+            env.close()
+
+
+@dataclass
+class Result:
+    """What a run returns: the trained policy and its history."""
+
+    policy: CategoricalPolicy
+    config: Config
+    episode_returns: list[float] = field(default_factory=list)
+    """Undiscounted return of each training episode."""
+    episode_steps: list[int] = field(default_factory=list)
+    """Cumulative env steps at the end of each training episode."""
+    evaluations: list[dict] = field(default_factory=list)
+    """One row per evaluation: ``episode``, ``env_steps``, ``wall_s``, ``mean``, ``std``."""
+    solved: bool = False
+    wall_s: float = 0.0
+
+    @property
+    def episodes(self) -> int:
+        return len(self.episode_returns)
+
+    @property
+    def env_steps(self) -> int:
+        return self.episode_steps[-1] if self.episode_steps else 0
+
+    @property
+    def final_eval_mean(self) -> float:
+        return self.evaluations[-1]["mean"] if self.evaluations else float("nan")
+
+    def summary(self) -> dict:
+        """The JSON summary printed by ``rlcourse train --json``."""
+        return {
+            "algo": "reinforce", "env": self.config.env_id, "seed": self.config.seed,
+            "solved": self.solved, "episodes": self.episodes, "env_steps": self.env_steps,
+            "wall_s": round(self.wall_s, 3), "final_eval_mean": self.final_eval_mean,
+            "config": asdict(self.config),
+        }
+
+
+def train(config: Config, callback: Callable[[Result], None] | None = None) -> Result:
+    """Train a policy by REINFORCE; ``callback(result)`` is called after every episode."""
+    start = time.perf_counter()
+    env = make_env(config.env_id, seed=config.seed)
+    obs_dim = flat_observations(env.observation_space, config.env_id, "REINFORCE")
+    n_actions = discrete_actions(env.action_space, config.env_id, "REINFORCE")  # checked by Config already
+    with torch.random.fork_rng(devices=[]):  # seed the initialization without touching the caller's RNG
+        torch.manual_seed(config.seed)
+        policy = CategoricalPolicy(obs_dim, n_actions, config.hidden)
+    generator = torch.Generator().manual_seed(config.seed)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=config.lr)
+    evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
+    threshold = solved_threshold(config.env_id)
+    result = Result(policy, config)
+    env_steps = 0
+
+    for episode in range(1, config.max_episodes + 1):
+        # 1. Roll out one episode with the current policy.
+        observations, actions, rewards = [], [], []
+        obs, _ = env.reset()
+        done = False
+        while not done:
+            action = int(policy.sample(obs[None], generator)[0])
+            observations.append(obs)
+            actions.append(action)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            rewards.append(reward)
+            done = terminated or truncated
+        env_steps += len(rewards)
+
+        # 2. Returns, computed backwards, then normalized.
+        returns = discounted_returns(rewards, config.gamma)
+        if config.normalize_returns and len(returns) > 1:
+            returns = normalize(returns)
+
+        # 3. One gradient step on the REINFORCE loss.
+        log_probs = policy.log_prob(torch.as_tensor(np.array(observations)), torch.as_tensor(actions))
+        loss = reinforce_loss(log_probs, torch.as_tensor(returns, dtype=torch.float32))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+        result.episode_returns.append(float(sum(rewards)))
+        result.episode_steps.append(env_steps)
+
+        # 4. Evaluate the greedy policy by the protocol.
+        if episode % config.eval_every == 0 or episode == config.max_episodes:
+            ev = evaluator(policy.mode)
+            result.wall_s = time.perf_counter() - start
+            result.evaluations.append({"episode": episode, "env_steps": env_steps, "wall_s": result.wall_s,
+                                       "mean": ev.mean, "std": ev.std})
+            if threshold is not None and ev.mean >= threshold:
+                result.solved = True
+        if callback is not None:
+            callback(result)
+        if result.solved and config.stop_when_solved:
+            break
+
+    env.close()
+    evaluator.close()
+    result.wall_s = time.perf_counter() - start
+    return result

@@ -1,0 +1,93 @@
+import csv
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from rlcourse.checkpoints import save
+from rlcourse.cli import main
+from rlcourse.nets import CategoricalPolicy
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    code = main(["train", "reinforce", "--env", "CartPole-v1", "--seed", "0", "--out", str(out), "--json",
+                 "--no-progress"])
+    assert code == 0
+    return out
+
+
+def test_train_writes_checkpoint_curve_and_summary(trained, capsys):
+    for name in ("policy.pt", "learning_curve.png", "learning_curve.csv", "evaluations.csv"):
+        assert (trained / name).stat().st_size > 0
+    with open(trained / "learning_curve.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert rows[0].keys() == {"episode", "env_steps", "return"}
+    assert (trained / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_train_json_is_the_last_line(tmp_path, capsys):
+    assert main(["train", "reinforce", "--max-episodes", "12", "--seed", "2", "--out", str(tmp_path), "--json",
+                 "--no-progress"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert {"algo", "env", "seed", "solved", "episodes", "env_steps", "wall_s", "final_eval_mean"} <= set(summary)
+    assert summary["algo"] == "reinforce" and summary["episodes"] == 12 and summary["seed"] == 2
+    assert summary["solved"] is False
+
+
+def test_evaluate_reports_mean_std_and_episodes(trained, capsys):
+    assert main(["evaluate", str(trained / "policy.pt"), "--episodes", "100", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["episodes"] == 100
+    assert summary["mean_return"] >= 400  # the seed-0 run is solved; its policy balances
+    assert summary["std_return"] >= 0
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "rlcourse", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_console_script_is_installed():
+    exe = shutil.which("rlcourse")
+    assert exe is not None, "pip install -e . installs the rlcourse command"
+    done = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.startswith("rlcourse ")
+    done = subprocess.run([exe, "train", "reinforce", "--gamma", "x"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr == "rlcourse: error: argument --gamma: invalid float value: 'x' (see 'rlcourse train reinforce --help')\n"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["train", "reinforce", "--env", "CartPol-v1"], "unknown environment id 'CartPol-v1'; did you mean 'CartPole-v1'?"),
+    (["train", "reinforce", "--env", "Pendulum-v1"], "REINFORCE here needs a Discrete action space"),
+    (["train", "reinforce", "--gamma", "1.5"], "gamma must be in [0, 1], got 1.5"),
+    (["train", "reinforce", "--lr", "0"], "the learning rate must be positive, got 0.0"),
+    (["train", "reinforce", "--lr", "-0.1"], "the learning rate must be positive"),
+    (["train", "reinforce", "--hidden", "16,0"], "hidden sizes must be positive integers"),
+    (["train", "reinforce", "--hidden", "big"], "expected sizes separated by commas"),
+    (["train", "reinforce", "--max-episodes", "0"], "expected a positive whole number"),
+    (["evaluate", "missing.pt"], "no checkpoint at 'missing.pt'"),
+])
+def test_bad_input_gets_one_line_and_exit_2(args, message, tmp_path, capsys):
+    code = main([*args, "--out", str(tmp_path)] if args[0] == "train" else args)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and err[0].startswith("rlcourse: error: ")
+    assert message in err[0]
+
+
+def test_bad_checkpoints_from_a_real_process(tmp_path):
+    junk = tmp_path / "junk.pt"
+    junk.write_text("not a checkpoint")
+    other = save(tmp_path / "acrobot.pt", CategoricalPolicy(6, 3), algo="reinforce", env_id="Acrobot-v1")
+    for args, message in [
+        ([str(junk)], "is not an rlcourse checkpoint"),
+        ([str(other), "--env", "CartPole-v1"], "holds a policy for Acrobot-v1, not CartPole-v1"),
+    ]:
+        done = run_cli("evaluate", *args)
+        assert done.returncode == 2
+        assert done.stderr.strip().splitlines() == [done.stderr.strip().splitlines()[-1]]  # exactly one line
+        assert done.stderr.startswith("rlcourse: error: ") and message in done.stderr

@@ -1,0 +1,66 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from rlcourse.envs import make_env
+from rlcourse.evaluation import SOLVED_AT, Evaluator, evaluate, solved_threshold
+
+
+def sequential_returns(act, seeds):
+    """Oracle: the second episode of one plain env per seed, stepped by hand."""
+    out = []
+    for seed in seeds:
+        env = make_env("CartPole-v1", seed=seed)  # the seeded first reset
+        obs, _ = env.reset()  # the episode an evaluation plays
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(int(act(obs[None])[0]))
+            total += r
+            done = term or trunc
+        out.append(total)
+    return np.array(out)
+
+
+def lean_policy(obs):
+    return (obs[:, 2] + obs[:, 3] > 0).astype(np.int64)  # push the cart under the falling pole
+
+
+def weak_policy(obs):
+    return (obs[:, 2] > 0).astype(np.int64)  # episodes of different lengths
+
+
+def test_batched_evaluation_matches_episodes_played_one_by_one():
+    # A SyncVectorEnv seeds copy i with seed + i, so each copy replays one plain env:
+    # the evaluator must count each copy's first episode only, however long the others run.
+    ev = Evaluator("CartPole-v1", episodes=6, seed=40)
+    ev.envs = gym.make_vec("CartPole-v1", num_envs=6, vectorization_mode="sync")
+    ev.envs.reset(seed=40)
+    result = ev(weak_policy)
+    expected = sequential_returns(weak_policy, range(40, 46))
+    assert len(set(expected)) > 1
+    np.testing.assert_array_equal(result.returns, expected)
+
+
+def test_each_call_plays_fresh_episodes_and_is_reproducible():
+    random = np.random.default_rng(0)
+    ev = Evaluator("CartPole-v1", episodes=20, seed=7)
+    first, second = ev(lean_policy), ev(lean_policy)
+    assert not np.array_equal(first.returns, second.returns)
+    again = Evaluator("CartPole-v1", episodes=20, seed=7)
+    np.testing.assert_array_equal(again(lean_policy).returns, first.returns)
+    # A good heuristic scores far above a random one.
+    rand = evaluate(lambda obs: random.integers(0, 2, len(obs)), "CartPole-v1", episodes=20)
+    assert first.mean > 2 * rand.mean
+
+
+def test_truncation_at_500_counts_as_the_end():
+    # A perfect balancer is cut by the TimeLimit at exactly 500 steps.
+    result = evaluate(lean_policy, "CartPole-v1", episodes=10)
+    assert result.returns.max() <= 500
+
+
+def test_thresholds():
+    assert SOLVED_AT == {"CartPole-v1": 475.0, "Pendulum-v1": -200.0, "Acrobot-v1": -100.0}
+    assert solved_threshold("MountainCar-v0") == -110.0  # Gymnasium's own reward_threshold
+    with pytest.raises(ValueError):
+        Evaluator("CartPole-v1", episodes=0)
