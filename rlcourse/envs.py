@@ -28,6 +28,7 @@ __all__ = [
     "make_vec_env",
     "discrete_actions",
     "flat_observations",
+    "CartPoleRandomization",
 ]
 
 
@@ -102,3 +103,54 @@ def flat_observations(space: gym.Space, env_id: str, algo: str) -> int:
         f"{algo} here needs a flat Box observation space (a vector of floats), but "
         f"{env_id} has {space}; flatten it with gymnasium.wrappers.FlattenObservation first"
     )
+
+
+class CartPoleRandomization(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    r"""CartPole whose physics are redrawn at every reset: domain randomization.
+
+    Each of the pole's half-length, the pole's mass, the cart's mass and the
+    push force is multiplied by a factor drawn log-uniformly from
+    :math:`[1/k, k]` (``spread`` :math:`= k \ge 1`), independently, at every
+    ``reset``. The factors come from the env's own random generator, so
+    ``reset(seed=...)`` fixes them. Observations, actions, rewards,
+    termination and truncation are CartPole's own; ``info["physics"]`` holds
+    the values in force for the episode.
+
+    >>> env = CartPoleRandomization(gym.make("CartPole-v1"), spread=2.0)
+    >>> _, info = env.reset(seed=0)
+    >>> sorted(info["physics"])
+    ['force_mag', 'length', 'masscart', 'masspole']
+    >>> 0.25 <= info["physics"]["length"] <= 1.0  # nominal 0.5, within a factor of 2
+    True
+    """
+
+    NOMINAL = {"length": 0.5, "masspole": 0.1, "masscart": 1.0, "force_mag": 10.0}
+
+    def __init__(self, env: gym.Env, spread: float = 2.0, params: tuple[str, ...] | None = None):
+        gym.utils.RecordConstructorArgs.__init__(self, spread=spread, params=params)
+        gym.Wrapper.__init__(self, env)
+        if not hasattr(env.unwrapped, "polemass_length"):
+            raise UnsupportedSpaceError(f"CartPoleRandomization wraps CartPole only, got {env.unwrapped}")
+        if spread < 1.0:
+            raise ValueError(f"spread must be at least 1 (1 means no randomization), got {spread}")
+        unknown = set(params or ()) - set(self.NOMINAL)
+        if unknown:
+            raise ValueError(f"unknown physical parameters {sorted(unknown)}; choose from {sorted(self.NOMINAL)}")
+        self.spread, self.params = float(spread), tuple(params or self.NOMINAL)
+
+    def set_physics(self, **values: float) -> None:
+        """Set physical parameters by name, keeping CartPole's derived quantities consistent."""
+        cartpole = self.env.unwrapped
+        for name, value in values.items():
+            setattr(cartpole, name, float(value))
+        cartpole.total_mass = cartpole.masspole + cartpole.masscart
+        cartpole.polemass_length = cartpole.masspole * cartpole.length
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        log_k = np.log(self.spread)
+        rng = self.env.unwrapped.np_random
+        physics = {name: self.NOMINAL[name] * float(np.exp(rng.uniform(-log_k, log_k))) if name in self.params
+                   else self.NOMINAL[name] for name in self.NOMINAL}
+        self.set_physics(**physics)
+        return obs, {**info, "physics": physics}

@@ -39,3 +39,29 @@ def test_space_checks():
     with pytest.raises(UnsupportedSpaceError, match="flat Box observation space"):
         flat_observations(gym.spaces.Dict({"a": gym.spaces.Discrete(2)}), "X", "REINFORCE")
     assert flat_observations(gym.spaces.Box(-1, 1, (6,)), "X", "REINFORCE") == 6
+
+
+@pytest.mark.filterwarnings("ignore:.*(infinity|different from the unwrapped)")
+def test_cartpole_randomization():
+    from gymnasium.utils.env_checker import check_env
+
+    from rlcourse.envs import CartPoleRandomization
+
+    env = CartPoleRandomization(gym.make("CartPole-v1"), spread=3.0)
+    check_env(env, skip_render_check=True)
+    draws = [env.reset(seed=s)[1]["physics"] for s in range(50)]
+    for name, nominal in CartPoleRandomization.NOMINAL.items():
+        values = np.array([d[name] for d in draws])
+        assert np.all((values >= nominal / 3) & (values <= nominal * 3))
+        assert values.std() > 0
+    assert env.reset(seed=7)[1] == env.reset(seed=7)[1]
+    # the dynamics really use the drawn values
+    cartpole = env.unwrapped
+    physics = env.reset(seed=1)[1]["physics"]
+    assert cartpole.polemass_length == pytest.approx(physics["masspole"] * physics["length"])
+    only_length = CartPoleRandomization(gym.make("CartPole-v1"), spread=2.0, params=("length",))
+    assert only_length.reset(seed=0)[1]["physics"]["force_mag"] == 10.0
+    with pytest.raises(ValueError, match="spread must be at least 1"):
+        CartPoleRandomization(gym.make("CartPole-v1"), spread=0.5)
+    with pytest.raises(UnsupportedSpaceError, match="wraps CartPole only"):
+        CartPoleRandomization(gym.make("Acrobot-v1"))

@@ -1,0 +1,8 @@
+# Table of contents: https://jupyterbook.org/en/stable/structure/toc.html
+format: jb-book
+root: book/intro
+parts:
+  - caption: Foundations
+    chapters:
+      - file: book/concepts
+      - file: book/reinforce
