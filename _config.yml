@@ -4,7 +4,7 @@ author: the rlcourse authors
 copyright: "2026"
 logo: ""
 only_build_toc_files: true
-exclude_patterns: [README.md, _build, .venv, tests, benchmarks, rlcourse, .ci, "**.ipynb_checkpoints"]
+exclude_patterns: [README.md, _build, .venv, .pytest_cache, "*.egg-info", tests, benchmarks, rlcourse, .ci, runs, "**.ipynb_checkpoints"]
 
 execute:
   # Locally, a notebook re-runs only when its code changed (the cache lives in

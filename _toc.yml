@@ -6,3 +6,6 @@ parts:
     chapters:
       - file: book/concepts
       - file: book/reinforce
+  - caption: Reference
+    chapters:
+      - file: book/references

@@ -26,10 +26,27 @@ def _is_notebook(path: pathlib.Path) -> bool:
     return head.startswith("---") and "jupytext:" in head
 
 
+class MystNotebook(IPyNbFile):
+    """An nbval notebook read from a Jupytext MyST file.
+
+    The node keeps the ``.md`` path, so ``pytest book/reinforce.md`` selects a
+    chapter and the kernel starts in ``book/`` as it does in the book build;
+    nbval reads the converted ``.ipynb`` while it collects the cells.
+    """
+
+    def collect(self):
+        source = self.path
+        BUILD.mkdir(parents=True, exist_ok=True)
+        converted = BUILD / f"{source.stem}.ipynb"
+        nbformat.write(jupytext.read(source), converted)
+        self.path = converted
+        try:
+            yield from super().collect()
+        finally:
+            self.path = source
+
+
 def pytest_collect_file(file_path: pathlib.Path, parent):
-    if file_path.suffix != ".md" or file_path.parent != BOOK or not _is_notebook(file_path):
-        return None
-    BUILD.mkdir(parents=True, exist_ok=True)
-    target = BUILD / f"{file_path.stem}.ipynb"
-    nbformat.write(jupytext.read(file_path), target)
-    return IPyNbFile.from_parent(parent, path=target, nodeid=str(file_path.relative_to(ROOT)))
+    if file_path.suffix == ".md" and file_path.parent == BOOK and _is_notebook(file_path):
+        return MystNotebook.from_parent(parent, path=file_path)
+    return None
