@@ -81,8 +81,10 @@ def record_episode_gif(env_id: str, act: Callable[[np.ndarray], int], path, seed
 
     from rlcourse.envs import make_env
 
-    # Gymnasium renders with pygame, whose sound system is of no use here and
-    # complains on machines without a sound server; a default, not an override.
+    # Gymnasium draws frames with pygame on off-screen surfaces: it needs neither a
+    # window nor sound, and SDL complains on machines with no display or sound
+    # server. Defaults only: a value you set yourself wins.
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
     env = make_env(env_id, seed=seed, render_mode="rgb_array")
     obs, _ = env.reset()
