@@ -30,7 +30,7 @@ from torch import nn
 
 from rlcourse.errors import ConfigError
 
-__all__ = ["mlp", "CategoricalPolicy", "check_hidden"]
+__all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "check_hidden"]
 
 
 def check_hidden(hidden: Sequence[int]) -> tuple[int, ...]:
@@ -110,3 +110,57 @@ class CategoricalPolicy(nn.Module):
     def mode(self, obs: np.ndarray) -> np.ndarray:
         """The most probable action for each observation of a batch ``(B, obs_dim)``; returns ``(B,)`` ints."""
         return self(torch.as_tensor(obs, dtype=torch.float32)).argmax(-1).numpy()
+
+    def numpy_actor(self) -> NumpyActor:
+        """A NumPy snapshot of this policy for acting fast; take a new one after each update."""
+        return NumpyActor(self.net)
+
+
+_NUMPY_ACTIVATIONS = {nn.Tanh: np.tanh, nn.ReLU: lambda x: np.maximum(x, 0.0)}
+
+
+class NumpyActor:
+    r"""A NumPy copy of a policy network's forward pass, for acting one step at a time.
+
+    Acting needs no gradient, and for a network this small PyTorch's fixed cost
+    per call (building tensors, dispatching each layer) is several times the
+    arithmetic. A rollout therefore acts with this snapshot of the weights and
+    leaves PyTorch for the update, where a whole episode goes through the network
+    in one batched, differentiable pass. The snapshot does not follow later
+    changes of the network: take a new one after each optimizer step.
+
+    >>> policy = CategoricalPolicy(4, 2)
+    >>> actor = policy.numpy_actor()
+    >>> obs = np.array([0.1, -0.2, 0.03, 0.4], dtype=np.float32)
+    >>> bool(np.allclose(actor.logits(obs), policy(torch.as_tensor(obs)).detach().numpy(), atol=1e-6))
+    True
+    >>> actor.sample(obs, np.random.default_rng(0)) in (0, 1)
+    True
+    """
+
+    def __init__(self, net: nn.Sequential):
+        self.layers: list = []
+        for module in net:
+            if isinstance(module, nn.Linear):
+                self.layers.append((module.weight.detach().numpy().T.copy(), module.bias.detach().numpy().copy()))
+            elif type(module) in _NUMPY_ACTIVATIONS:
+                self.layers.append(_NUMPY_ACTIVATIONS[type(module)])
+            else:
+                raise TypeError(f"NumpyActor supports Linear, Tanh and ReLU layers, not {type(module).__name__}")
+
+    def logits(self, obs: np.ndarray) -> np.ndarray:
+        """:math:`f_\phi(s)` for one observation ``(obs_dim,)`` or a batch ``(B, obs_dim)``."""
+        x = np.asarray(obs, dtype=np.float32)
+        for layer in self.layers:
+            x = x @ layer[0] + layer[1] if isinstance(layer, tuple) else layer(x)
+        return x
+
+    def sample(self, obs: np.ndarray, rng: np.random.Generator) -> int:
+        """Draw :math:`a \sim \pi_\phi(\cdot \mid s)` for one observation ``(obs_dim,)``, by inverting the CDF."""
+        logits = self.logits(obs)
+        cdf = np.cumsum(np.exp(logits - logits.max()))
+        return min(int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right")), len(cdf) - 1)
+
+    def mode(self, obs: np.ndarray) -> np.ndarray:
+        """The most probable action: an int for one observation, ``(B,)`` ints for a batch."""
+        return self.logits(obs).argmax(-1)

@@ -11,9 +11,10 @@ Repeat until solved or out of budget:
 4. every ``eval_every`` episodes, evaluate the greedy policy by the protocol
    (:mod:`rlcourse.evaluation`).
 
-Acting needs no gradient, so the rollout runs under ``torch.no_grad`` and the
-log-probabilities are recomputed in one batched forward pass of the whole
-episode at update time: the same numbers, at a fraction of the per-step cost.
+Acting needs no gradient, so the rollout acts with a NumPy snapshot of the
+network (:class:`rlcourse.nets.NumpyActor`), and the log-probabilities are
+recomputed in one batched, differentiable forward pass of the whole episode at
+update time: the same gradient, at a fraction of the per-step cost.
 
 >>> result = train(Config(seed=0, max_episodes=20))
 >>> result.episodes, len(result.evaluations)
@@ -47,9 +48,9 @@ class Config:
     """Gymnasium id; needs flat Box observations and Discrete actions."""
     seed: int = 0
     """Seeds the network, the action sampling and the training env; the evaluation env gets ``seed + 1_000_000``."""
-    gamma: float = 0.99
+    gamma: float = 0.995
     r"""Discount :math:`\gamma \in [0, 1]`."""
-    lr: float = 0.004
+    lr: float = 0.005
     r"""Adam's learning rate :math:`\alpha > 0`."""
     hidden: tuple[int, ...] = (16, 16)
     """Hidden layer sizes of the policy network."""
@@ -126,7 +127,7 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
     with torch.random.fork_rng(devices=[]):  # seed the initialization without touching the caller's RNG
         torch.manual_seed(config.seed)
         policy = CategoricalPolicy(obs_dim, n_actions, config.hidden)
-    generator = torch.Generator().manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)  # the action sampling
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.lr)
     evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
     threshold = solved_threshold(config.env_id)
@@ -135,11 +136,12 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
 
     for episode in range(1, config.max_episodes + 1):
         # 1. Roll out one episode with the current policy.
+        actor = policy.numpy_actor()  # a snapshot of the current weights
         observations, actions, rewards = [], [], []
         obs, _ = env.reset()
         done = False
         while not done:
-            action = int(policy.sample(obs[None], generator)[0])
+            action = actor.sample(obs, rng)
             observations.append(obs)
             actions.append(action)
             obs, reward, terminated, truncated, _ = env.step(action)
@@ -164,7 +166,7 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
 
         # 4. Evaluate the greedy policy by the protocol.
         if episode % config.eval_every == 0 or episode == config.max_episodes:
-            ev = evaluator(policy.mode)
+            ev = evaluator(policy.numpy_actor().mode)
             result.wall_s = time.perf_counter() - start
             result.evaluations.append({"episode": episode, "env_steps": env_steps, "wall_s": result.wall_s,
                                        "mean": ev.mean, "std": ev.std})

@@ -37,3 +37,37 @@ def test_sample_follows_the_probabilities():
 def test_bad_hidden_sizes(hidden):
     with pytest.raises(ConfigError, match="hidden sizes must be positive integers"):
         CategoricalPolicy(4, 2, hidden=hidden)
+
+
+def test_numpy_actor_matches_the_torch_network():
+    torch.manual_seed(1)
+    for hidden, activation in [((16, 16), torch.nn.Tanh), ((7,), torch.nn.ReLU)]:
+        policy = CategoricalPolicy(5, 3, hidden=hidden)
+        policy.net = __import__("rlcourse.nets", fromlist=["mlp"]).mlp([5, *hidden, 3], activation)
+        actor = policy.numpy_actor()
+        obs = np.random.default_rng(0).normal(size=(64, 5)).astype(np.float32)
+        np.testing.assert_allclose(actor.logits(obs), policy(torch.as_tensor(obs)).detach().numpy(), atol=1e-5)
+        np.testing.assert_array_equal(actor.mode(obs), policy.mode(obs))
+        assert actor.mode(obs[0]) == policy.mode(obs[:1])[0]
+
+
+def test_numpy_actor_samples_the_softmax_and_is_a_snapshot():
+    policy = CategoricalPolicy(1, 3, hidden=(4,))
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.zero_()
+        policy.net[-1].bias.copy_(torch.log(torch.tensor([0.2, 0.3, 0.5])))
+    actor = policy.numpy_actor()
+    rng = np.random.default_rng(0)
+    counts = np.bincount([actor.sample(np.zeros(1, dtype=np.float32), rng) for _ in range(30_000)], minlength=3)
+    np.testing.assert_allclose(counts / counts.sum(), [0.2, 0.3, 0.5], atol=0.01)
+    with torch.no_grad():
+        policy.net[-1].bias.zero_()  # a later change of the network does not reach the snapshot
+    assert actor.logits(np.zeros(1, dtype=np.float32)).argmax() == 2
+
+
+def test_numpy_actor_refuses_unknown_layers():
+    policy = CategoricalPolicy(2, 2)
+    policy.net = torch.nn.Sequential(torch.nn.Linear(2, 4), torch.nn.Sigmoid(), torch.nn.Linear(4, 2))
+    with pytest.raises(TypeError, match="supports Linear, Tanh and ReLU layers, not Sigmoid"):
+        policy.numpy_actor()

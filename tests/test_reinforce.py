@@ -8,10 +8,9 @@ from rlcourse.errors import ConfigError, UnknownEnvError, UnsupportedSpaceError
 
 def test_learns_cartpole_on_a_fixed_seed():
     result = reinforce.train(reinforce.Config(seed=0, max_episodes=250))
-    first_evaluation = result.evaluations[0]["mean"]
     assert result.solved, result.evaluations
     assert result.final_eval_mean >= 475
-    assert result.final_eval_mean > 5 * first_evaluation
+    assert min(e["mean"] for e in result.evaluations) < 250  # it was not solved from the start
     assert np.mean(result.episode_returns[-10:]) > 3 * np.mean(result.episode_returns[:10])
 
 

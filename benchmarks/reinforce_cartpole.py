@@ -1,0 +1,210 @@
+"""REINFORCE on CartPole-v1: rlcourse against a PyTorch-example-style baseline, side by side.
+
+    python benchmarks/reinforce_cartpole.py [--seeds 10] [--budget 1000]
+
+For each seed, alternating the two, both learners train under the same
+protocol (``rlcourse.evaluation``: 20 greedy episodes on a separate env every 10
+training episodes, solved at a mean of 475, wall time from the start of
+training to the end of the passing evaluation, evaluations included) with one
+torch thread. The baseline is written here in the style of PyTorch's own
+``examples/reinforcement_learning/reinforce.py``: one hidden layer of 128 with
+dropout 0.6 and ReLU, Adam at lr 1e-2, gamma 0.99, one episode per update,
+normalized returns, a ``Categorical`` built and its log-prob kept at every step.
+
+Then each saved rlcourse policy (checkpoint written and read back) plays 100
+fresh evaluation episodes, and a micro-benchmark shows where the time goes.
+Prints tables and writes them to benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+import tempfile
+import time
+from collections import deque
+
+import numpy as np
+import torch
+from torch import nn
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))  # the shared _report helpers beside this script
+from _report import machine, markdown_table, write_section  # noqa: E402
+
+from rlcourse import checkpoints, reinforce  # noqa: E402
+from rlcourse.envs import make_env  # noqa: E402
+from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, evaluate  # noqa: E402
+from rlcourse.nets import CategoricalPolicy  # noqa: E402
+
+ENV = "CartPole-v1"
+THRESHOLD = 475.0
+
+
+class ExamplePolicy(nn.Module):
+    """The PyTorch example's network: 4 -> 128 (dropout 0.6, ReLU) -> 2, softmax."""
+
+    def __init__(self):
+        super().__init__()
+        self.hidden = nn.Linear(4, 128)
+        self.dropout = nn.Dropout(p=0.6)
+        self.out = nn.Linear(128, 2)
+
+    def forward(self, x):
+        return torch.softmax(self.out(torch.relu(self.dropout(self.hidden(x)))), dim=1)
+
+
+def baseline_train(seed: int, max_episodes: int) -> dict:
+    """REINFORCE in the style of PyTorch's example, under our evaluation protocol."""
+    start = time.perf_counter()
+    torch.manual_seed(seed)
+    env = make_env(ENV, seed=seed)
+    policy = ExamplePolicy()
+    optimizer = torch.optim.Adam(policy.parameters(), lr=1e-2)
+    evaluator = Evaluator(ENV, 20, seed=seed + EVAL_SEED_OFFSET)
+    eps = np.finfo(np.float32).eps.item()
+
+    def greedy(obs):
+        policy.eval()
+        with torch.no_grad():
+            actions = policy(torch.as_tensor(obs, dtype=torch.float32)).argmax(1).numpy()
+        policy.train()
+        return actions
+
+    env_steps, solved, episode, final = 0, False, 0, float("nan")
+    for episode in range(1, max_episodes + 1):
+        state, _ = env.reset()
+        log_probs, rewards, done = [], [], False
+        while not done:
+            probs = policy(torch.from_numpy(state).float().unsqueeze(0))
+            m = torch.distributions.Categorical(probs)
+            action = m.sample()
+            log_probs.append(m.log_prob(action))
+            state, reward, terminated, truncated, _ = env.step(action.item())
+            rewards.append(reward)
+            done = terminated or truncated
+        env_steps += len(rewards)
+        R, returns = 0.0, deque()
+        for r in rewards[::-1]:
+            R = r + 0.99 * R
+            returns.appendleft(R)
+        returns = torch.tensor(returns)
+        returns = (returns - returns.mean()) / (returns.std() + eps)
+        loss = torch.cat([-lp * Rt for lp, Rt in zip(log_probs, returns)]).sum()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        if episode % 10 == 0:
+            final = evaluator(greedy).mean
+            if final >= THRESHOLD:
+                solved = True
+                break
+    return {"solved": solved, "episodes": episode, "env_steps": env_steps,
+            "wall_s": time.perf_counter() - start, "final_eval_mean": final}
+
+
+def ours_train(seed: int, max_episodes: int, folder: pathlib.Path) -> dict:
+    result = reinforce.train(reinforce.Config(env_id=ENV, seed=seed, max_episodes=max_episodes))
+    path = checkpoints.save(folder / f"seed{seed}.pt", result.policy, algo="reinforce", env_id=ENV)
+    policy, _ = checkpoints.load_policy(path, env_id=ENV)
+    fresh = evaluate(policy.mode, ENV, episodes=100, seed=3_000_000 + seed)
+    return {**result.summary(), "eval_100": fresh.mean}
+
+
+def per_step_costs(n: int = 5000) -> list[list]:
+    """Microseconds per call of what a training step does, for each learner."""
+    obs = np.zeros(4, dtype=np.float32)
+    ours, example = CategoricalPolicy(4, 2), ExamplePolicy()
+    generator = torch.Generator().manual_seed(0)
+
+    def timed(fn):
+        fn()
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        return (time.perf_counter() - t) / n * 1e6
+
+    def example_act():
+        m = torch.distributions.Categorical(example(torch.from_numpy(obs).float().unsqueeze(0)))
+        a = m.sample()
+        m.log_prob(a)
+
+    env = make_env(ENV, seed=0)
+
+    def env_step():
+        _, _, te, tr, _ = env.step(0)
+        if te or tr:
+            env.reset()
+
+    return [
+        ["choose an action (rlcourse: no graph, multinomial)", f"{timed(lambda: ours.sample(obs[None], generator)):.1f}"],
+        ["choose an action (example: graph + Categorical + log-prob)", f"{timed(example_act):.1f}"],
+        ["CartPole env.step", f"{timed(env_step):.1f}"],
+    ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--budget", type=int, default=1000, help="episode budget of both learners")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    folder = pathlib.Path(tempfile.mkdtemp())
+    runs = {"rlcourse": [], "example": []}
+    for seed in range(args.seeds):
+        # alternate which learner goes first, so drifts of a noisy machine hit both alike
+        order = ["rlcourse", "example"] if seed % 2 == 0 else ["example", "rlcourse"]
+        for name in order:
+            run = ours_train(seed, args.budget, folder) if name == "rlcourse" else baseline_train(seed, args.budget)
+            runs[name].append(run)
+            print(f"seed {seed} {name:8s} solved={run['solved']!s:5s} episodes={run['episodes']:4d} "
+                  f"steps={run['env_steps']:6d} wall={run['wall_s']:6.2f}s"
+                  + (f" eval100={run['eval_100']:.1f}" if "eval_100" in run else ""), flush=True)
+
+    rows = []
+    for name, rs in runs.items():
+        solved = [r for r in rs if r["solved"]]
+        within_400 = sum(r["solved"] and r["episodes"] <= 400 for r in rs)
+        med = lambda key: np.median([r[key] for r in solved]) if solved else float("nan")  # noqa: E731
+        rows.append([name, f"{within_400}/{len(rs)}", f"{len(solved)}/{len(rs)}", f"{med('episodes'):.0f}",
+                     f"{med('env_steps'):.0f}", f"{med('wall_s'):.2f}"])
+    ratio = float(np.median([r["wall_s"] for r in runs["rlcourse"] if r["solved"]])
+                  / np.median([r["wall_s"] for r in runs["example"] if r["solved"]]))
+    eval100 = [r["eval_100"] for r in runs["rlcourse"] if r["solved"]]
+    table = markdown_table(["learner", "solved <= 400 ep", f"solved <= {args.budget} ep", "median episodes",
+                            "median env steps", "median wall s"], rows)
+    seeds_table = markdown_table(["seed"] + [str(s) for s in range(args.seeds)],
+                                 [["rlcourse episodes"] + [r["episodes"] if r["solved"] else "-" for r in runs["rlcourse"]],
+                                  ["example episodes"] + [r["episodes"] if r["solved"] else "-" for r in runs["example"]],
+                                  ["rlcourse 100-episode eval"] + [f"{r['eval_100']:.0f}" for r in runs["rlcourse"]]])
+    costs = markdown_table(["per call", "µs"], per_step_costs())
+    body = f"""## REINFORCE on CartPole-v1, side by side
+
+Command: `python benchmarks/reinforce_cartpole.py --seeds {args.seeds} --budget {args.budget}`
+Machine: {machine()}.
+
+{table}
+
+Median wall time to solve, rlcourse / example: **{ratio:.2f}** (goal: at most 0.5).
+Saved rlcourse policies (checkpoint written and loaded back), 100 fresh episodes each:
+{sum(e >= 475 for e in eval100)}/{len(eval100)} score >= 475 (min {min(eval100):.1f}, median {np.median(eval100):.1f}).
+
+{seeds_table}
+
+Where the time goes, per training step:
+
+{costs}
+
+rlcourse acts without building an autograd graph (one `no_grad` forward and a
+multinomial draw) and recomputes the episode's log-probabilities in one batched
+pass at update time; the example builds a graph and a `Categorical` at every
+step. Its smaller network (16-16 tanh against 128 with dropout) also solves in
+fewer episodes at its learning rate, and every evaluation plays its 20 episodes
+side by side in CartPole's native vector env.
+"""
+    print(body)
+    write_section("reinforce_cartpole", body)
+
+
+if __name__ == "__main__":
+    main()
