@@ -114,8 +114,10 @@ def ours_train(seed: int, max_episodes: int, folder: pathlib.Path) -> dict:
 def per_step_costs(n: int = 5000) -> list[list]:
     """Microseconds per call of what a training step does, for each learner."""
     obs = np.zeros(4, dtype=np.float32)
+    batch = np.zeros((20, 4), dtype=np.float32)
     ours, example = CategoricalPolicy(4, 2), ExamplePolicy()
     generator = torch.Generator().manual_seed(0)
+    actor, rng = ours.numpy_actor(), np.random.default_rng(0)
 
     def timed(fn):
         fn()
@@ -136,9 +138,18 @@ def per_step_costs(n: int = 5000) -> list[list]:
         if te or tr:
             env.reset()
 
+    def example_greedy():
+        example.eval()
+        with torch.no_grad():
+            example(torch.as_tensor(batch)).argmax(1).numpy()
+        example.train()
+
     return [
-        ["choose an action (rlcourse: no graph, multinomial)", f"{timed(lambda: ours.sample(obs[None], generator)):.1f}"],
-        ["choose an action (example: graph + Categorical + log-prob)", f"{timed(example_act):.1f}"],
+        ["choose an action: rlcourse (NumPy snapshot, inverse-CDF draw)", f"{timed(lambda: actor.sample(obs, rng)):.1f}"],
+        ["choose an action: the same network in torch under no_grad", f"{timed(lambda: ours.sample(obs[None], generator)):.1f}"],
+        ["choose an action: example (graph + Categorical + log-prob)", f"{timed(example_act):.1f}"],
+        ["greedy actions for 20 evaluation envs: rlcourse", f"{timed(lambda: actor.mode(batch)):.1f}"],
+        ["greedy actions for 20 evaluation envs: example", f"{timed(example_greedy):.1f}"],
         ["CartPole env.step", f"{timed(env_step):.1f}"],
     ]
 
@@ -195,12 +206,13 @@ Where the time goes, per training step:
 
 {costs}
 
-rlcourse acts without building an autograd graph (one `no_grad` forward and a
-multinomial draw) and recomputes the episode's log-probabilities in one batched
-pass at update time; the example builds a graph and a `Categorical` at every
-step. Its smaller network (16-16 tanh against 128 with dropout) also solves in
-fewer episodes at its learning rate, and every evaluation plays its 20 episodes
-side by side in CartPole's native vector env.
+Both learners need about as many episodes; the difference is the cost of a
+step. rlcourse acts with a NumPy snapshot of its 16-16 tanh network (no autograd
+graph, no tensor per step) and recomputes the episode's log-probabilities in
+one batched, differentiable pass at update time; the example builds a graph and
+a `Categorical` through its 128-unit layer at every step and keeps each
+log-prob. Both use the same evaluator (20 episodes side by side in CartPole's
+native vector env).
 """
     print(body)
     write_section("reinforce_cartpole", body)
