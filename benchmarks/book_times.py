@@ -41,8 +41,8 @@ def main() -> None:
     subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True)
     subprocess.run([sys.executable, "-m", "venv", str(work / "venv")], check=True)
     env = {**os.environ, "PATH": f"{work / 'venv' / 'bin'}:{os.environ['PATH']}", "VIRTUAL_ENV": str(work / "venv")}
-    rows = [["install: `pip install -e \".[dev]\" -c constraints.txt`",
-             f"{timed('pip install -e \".[dev]\" -c constraints.txt', clone, env):.0f}"]]
+    install = 'pip install -e ".[dev]" -c constraints.txt'
+    rows = [[f"install: `{install}`", f"{timed(install, clone, env):.0f}"]]
     rows.append(["test: `pytest` (everything)", f"{timed('pytest', clone, env):.0f}"])
     for chapter in sorted((clone / "book").glob("*.md")):
         if "jupytext:" in chapter.read_text()[:400]:

@@ -9,6 +9,19 @@ step :math:`T-1` is
 
 computed backwards in one pass. :math:`\gamma \in [0, 1]` can be read as the
 probability that the episode survives one more step.
+
+With a critic :math:`V(s)`, :func:`gae` computes generalized advantage
+estimates (Schulman et al., 2016) from the one-step TD errors
+
+.. math::
+
+    \delta_t = r_t + \gamma (1 - d^\text{term}_t) V(s_{t+1}) - V(s_t), \qquad
+    A_t = \delta_t + \gamma \lambda (1 - d_t) A_{t+1},
+
+where :math:`d^\text{term}_t` marks a real end of the episode (the next state
+is worth nothing) and :math:`d_t` any end, termination *or* truncation (the
+next step belongs to another episode). A truncation by a time limit is not a
+death: its :math:`V(s_{t+1})` is bootstrapped.
 """
 
 from __future__ import annotations
@@ -17,7 +30,7 @@ import numpy as np
 
 from rlcourse.errors import ConfigError
 
-__all__ = ["discounted_returns", "normalize", "check_gamma"]
+__all__ = ["discounted_returns", "gae", "normalize", "check_gamma"]
 
 
 def check_gamma(gamma: float) -> float:
@@ -55,6 +68,59 @@ def discounted_returns(rewards, gamma: float) -> np.ndarray:
         running = rewards[t] + gamma * running
         returns[t] = running
     return returns
+
+
+def gae(rewards, values, next_values, terminated, truncated, gamma: float, lam: float):
+    r"""Generalized advantage estimates :math:`A_t` and the critic's targets :math:`A_t + V(s_t)`.
+
+    All arrays have shape ``(T,)`` (one env) or ``(T, N)`` (``N`` envs side by
+    side, as a vector env returns them); step ``t`` of env ``n`` is the
+    transition :math:`s_t \to s_{t+1}` with reward :math:`r_t`.
+
+    Args:
+        rewards: :math:`r_t`.
+        values: :math:`V(s_t)`, the critic's value of the state the action was taken in.
+        next_values: :math:`V(s_{t+1})`, the value of the state the step led to. After a
+            truncation this must be the value of the episode's *final* observation (with
+            Gymnasium's autoreset, the one before the reset), not of the next episode's
+            first; after a termination it is ignored.
+        terminated: the step ended the episode for real: no bootstrap.
+        truncated: the step hit a time limit: bootstrap :math:`V(s_{t+1})`, but do not
+            carry the advantage across into the next episode.
+        gamma: discount :math:`\gamma \in [0, 1]`.
+        lam: :math:`\lambda \in [0, 1]`; 0 gives the TD errors :math:`\delta_t`, 1 the
+            Monte Carlo advantages :math:`R_t - V(s_t)` (bootstrapped at the end of the data).
+
+    Returns:
+        ``(advantages, returns)`` as float64 arrays of the input shape, where
+        ``returns = advantages + values`` are the targets of the critic.
+
+    A hand-worked case: rewards 1, 1; values 0.5, 0.5; the episode terminates at the
+    second step; :math:`\gamma = 1`, :math:`\lambda = 0.5`. Then
+    :math:`\delta_1 = 1 - 0.5 = 0.5`, :math:`\delta_0 = 1 + 0.5 - 0.5 = 1`,
+    :math:`A_1 = 0.5`, :math:`A_0 = 1 + 0.5 \cdot 0.5 = 1.25`.
+
+    >>> adv, ret = gae([1.0, 1.0], [0.5, 0.5], [0.5, 9.9], [False, True], [False, False], gamma=1.0, lam=0.5)
+    >>> adv, ret
+    (array([1.25, 0.5 ]), array([1.75, 1.  ]))
+    """
+    gamma = check_gamma(gamma)
+    if not 0.0 <= float(lam) <= 1.0:
+        raise ConfigError(f"lambda must be in [0, 1], got {lam}")
+    rewards, values, next_values = (np.asarray(x, dtype=np.float64) for x in (rewards, values, next_values))
+    terminated, truncated = np.asarray(terminated, dtype=bool), np.asarray(truncated, dtype=bool)
+    shapes = {x.shape for x in (rewards, values, next_values, terminated, truncated)}
+    if len(shapes) != 1 or rewards.ndim not in (1, 2):
+        raise ConfigError("rewards, values, next_values, terminated and truncated must share one shape, (T,) or "
+                          f"(T, N); got {[x.shape for x in (rewards, values, next_values, terminated, truncated)]}")
+    deltas = rewards + gamma * np.where(terminated, 0.0, next_values) - values
+    carry = gamma * float(lam) * ~(terminated | truncated)
+    advantages = np.empty_like(deltas)
+    running = np.zeros(rewards.shape[1:])
+    for t in range(len(rewards) - 1, -1, -1):
+        running = deltas[t] + carry[t] * running
+        advantages[t] = running
+    return advantages, advantages + values
 
 
 def normalize(x, eps: float = 1e-8) -> np.ndarray:
