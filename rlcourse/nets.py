@@ -30,7 +30,7 @@ from torch import nn
 
 from rlcourse.errors import ConfigError
 
-__all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "check_hidden"]
+__all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "check_hidden"]
 
 
 def check_hidden(hidden: Sequence[int]) -> tuple[int, ...]:
@@ -164,3 +164,145 @@ class NumpyActor:
     def mode(self, obs: np.ndarray) -> np.ndarray:
         """The most probable action: an int for one observation, ``(B,)`` ints for a batch."""
         return self.logits(obs).argmax(-1)
+
+
+class ObsNormalizer(nn.Module):
+    r"""Running standardization of observations, :math:`(s - \mu) / \sqrt{\sigma^2 + \epsilon}`, clipped to ``[-clip, clip]``.
+
+    The running mean and variance are buffers, so they are saved in checkpoints
+    with the weights and an evaluation sees exactly the transform training used.
+    :meth:`update` merges a batch's statistics (Chan et al.'s parallel formula).
+
+    >>> norm = ObsNormalizer(2)
+    >>> norm.update(np.array([[0.0, 10.0], [2.0, 30.0]]))
+    >>> norm(torch.tensor([[1.0, 20.0]]))
+    tensor([[0., 0.]])
+    """
+
+    def __init__(self, obs_dim: int, clip: float = 10.0, eps: float = 1e-8):
+        super().__init__()
+        self.clip, self.eps = clip, eps
+        self.register_buffer("mean", torch.zeros(obs_dim, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(obs_dim, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(eps, dtype=torch.float64))
+
+    def update(self, batch: np.ndarray) -> None:
+        batch = torch.as_tensor(np.asarray(batch, dtype=np.float64).reshape(-1, self.mean.shape[0]))
+        b_mean, b_var, b_count = batch.mean(0), batch.var(0, unbiased=False), batch.shape[0]
+        delta, total = b_mean - self.mean, self.count + b_count
+        self.mean += delta * b_count / total
+        self.var.copy_((self.var * self.count + b_var * b_count + delta**2 * self.count * b_count / total) / total)
+        self.count.fill_(total)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        std = torch.sqrt(self.var + self.eps).to(obs.dtype)
+        return ((obs - self.mean.to(obs.dtype)) / std).clamp(-self.clip, self.clip)
+
+
+def orthogonal_(module: nn.Module, gain: float) -> nn.Module:
+    """Orthogonal weights with ``gain`` and zero biases for every Linear layer of ``module``."""
+    for layer in module.modules():
+        if isinstance(layer, nn.Linear):
+            nn.init.orthogonal_(layer.weight, gain)
+            nn.init.zeros_(layer.bias)
+    return module
+
+
+class ActorCritic(nn.Module):
+    r"""An actor :math:`\pi_\phi(a \mid s)` and a critic :math:`V_\theta(s)`, two separate tanh MLPs.
+
+    Discrete actions: the actor outputs logits, :math:`\pi = \operatorname{softmax}`.
+    Continuous actions: the actor outputs the mean :math:`\mu_\phi(s)` of a diagonal
+    Gaussian whose log standard deviation is a learned vector that does not depend
+    on the state (``log_std``), as in the PPO paper; sampled actions are clipped to
+    the action bounds by the rollout, not here.
+
+    ===================  ======================  =======================================
+    call                 shapes                  meaning
+    ===================  ======================  =======================================
+    ``value(obs)``       ``(B, obs_dim) -> (B,)``  :math:`V_\theta(s)`
+    ``dist(obs)``        ``(B, obs_dim)``          a torch ``Distribution`` over actions
+    ``log_prob(d, a)``   ``a: (B,)`` or ``(B, act_dim)`` -> ``(B,)``  :math:`\log\pi_\phi(a \mid s)`
+    ===================  ======================  =======================================
+
+    Args:
+        obs_dim: observation size.
+        n_actions: number of discrete actions, or ``None`` for continuous.
+        act_dim: size of a continuous action, or ``None`` for discrete.
+        hidden: hidden sizes of both networks (the reference design: ``(64, 64)``).
+        orthogonal_init: orthogonal weights (gain :math:`\sqrt 2`, 0.01 for the actor's
+            output, 1 for the critic's) instead of PyTorch's default.
+        normalize_obs: standardize observations with running statistics (:class:`ObsNormalizer`).
+        log_std_init: initial log standard deviation of a Gaussian actor.
+
+    >>> agent = ActorCritic(obs_dim=3, act_dim=1)
+    >>> d = agent.dist(torch.zeros(5, 3))
+    >>> agent.log_prob(d, torch.zeros(5, 1)).shape, agent.value(torch.zeros(5, 3)).shape
+    (torch.Size([5]), torch.Size([5]))
+    """
+
+    def __init__(self, obs_dim: int, n_actions: int | None = None, act_dim: int | None = None,
+                 hidden: Sequence[int] = (64, 64), orthogonal_init: bool = True, normalize_obs: bool = False,
+                 log_std_init: float = 0.0):
+        super().__init__()
+        if (n_actions is None) == (act_dim is None):
+            raise ValueError("give exactly one of n_actions (discrete) or act_dim (continuous)")
+        self.obs_dim, self.n_actions, self.act_dim = int(obs_dim), n_actions, act_dim
+        self.hidden, self.orthogonal_init, self.normalize_obs = check_hidden(hidden), orthogonal_init, normalize_obs
+        self.log_std_init = float(log_std_init)
+        self.continuous = act_dim is not None
+        out = act_dim if self.continuous else n_actions
+        self.actor = mlp([self.obs_dim, *self.hidden, out])
+        self.critic = mlp([self.obs_dim, *self.hidden, 1])
+        if self.continuous:
+            self.log_std = nn.Parameter(torch.full((act_dim,), self.log_std_init))
+        if orthogonal_init:
+            orthogonal_(self.actor, np.sqrt(2))
+            orthogonal_(self.critic, np.sqrt(2))
+            orthogonal_(self.actor[-1], 0.01)
+            orthogonal_(self.critic[-1], 1.0)
+        self.obs_norm = ObsNormalizer(self.obs_dim) if normalize_obs else None
+
+    @property
+    def kwargs(self) -> dict:
+        """The constructor arguments, enough to rebuild the network from a checkpoint."""
+        return {"obs_dim": self.obs_dim, "n_actions": self.n_actions, "act_dim": self.act_dim,
+                "hidden": list(self.hidden), "orthogonal_init": self.orthogonal_init,
+                "normalize_obs": self.normalize_obs, "log_std_init": self.log_std_init}
+
+    def _features(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.obs_norm(obs) if self.obs_norm is not None else obs
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.critic(self._features(obs)).squeeze(-1)
+
+    def dist(self, obs: torch.Tensor) -> torch.distributions.Distribution:
+        out = self.actor(self._features(obs))
+        if self.continuous:
+            return torch.distributions.Normal(out, self.log_std.exp().expand_as(out))
+        return torch.distributions.Categorical(logits=out)
+
+    def log_prob(self, dist: torch.distributions.Distribution, actions: torch.Tensor) -> torch.Tensor:
+        if self.continuous:
+            return dist.log_prob(actions).sum(-1)
+        return dist.log_prob(actions.long())
+
+    def entropy(self, dist: torch.distributions.Distribution) -> torch.Tensor:
+        return dist.entropy().sum(-1) if self.continuous else dist.entropy()
+
+    @torch.no_grad()
+    def sample(self, obs: np.ndarray, generator: torch.Generator | None = None) -> np.ndarray:
+        """Sample actions for a batch of observations ``(B, obs_dim)``: ``(B,)`` ints or ``(B, act_dim)`` floats."""
+        obs_t = torch.as_tensor(obs, dtype=torch.float32)
+        out = self.actor(self._features(obs_t))
+        if self.continuous:
+            noise = torch.randn(out.shape, generator=generator)
+            return (out + self.log_std.exp() * noise).numpy()
+        gumbel = -torch.log(-torch.log(torch.rand(out.shape, generator=generator).clamp_min(1e-12)))
+        return (out + gumbel).argmax(-1).numpy()  # the Gumbel-max trick: a draw from softmax(out)
+
+    @torch.no_grad()
+    def mode(self, obs: np.ndarray) -> np.ndarray:
+        """The distribution's mode: argmax for discrete actions, the mean for Gaussians."""
+        out = self.actor(self._features(torch.as_tensor(obs, dtype=torch.float32)))
+        return out.numpy() if self.continuous else out.argmax(-1).numpy()

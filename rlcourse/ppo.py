@@ -1,0 +1,278 @@
+r"""Proximal policy optimization (Schulman et al., 2017) with the clipped objective.
+
+Repeat until solved or out of budget:
+
+1. collect ``num_steps`` steps from each of ``num_envs`` envs with the current
+   policy (:class:`rlcourse.rollouts.RolloutCollector`);
+2. compute the critic's values of every observation, the log-probabilities of
+   the actions taken, and GAE advantages and returns
+   (:func:`rlcourse.returns.gae`: truncations bootstrap, terminations do not);
+3. for ``epochs`` passes over the rollout in shuffled minibatches, step Adam on
+
+   .. math::
+
+       L = L^\text{clip}(\phi) + c_1 L^V(\theta) - c_2\, \mathcal{H}[\pi_\phi]
+
+   (:func:`rlcourse.losses.ppo_clip_loss`, :func:`rlcourse.losses.value_loss`),
+   with the advantages normalized per minibatch and the gradient norm clipped;
+4. evaluate the policy's mode by the protocol every ``eval_every`` env steps.
+
+The implementation details of Engstrom et al. (2020) are switches of
+:class:`Config`: orthogonal initialization, learning-rate annealing, gradient
+clipping, observation and reward normalization, value clipping.
+
+>>> result = train(Config(seed=0, total_steps=2048))
+>>> result.env_steps, len(result.diagnostics)
+(2048, 8)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from rlcourse.envs import check_env_id, flat_observations, make_env, make_vec_env
+from rlcourse.errors import ConfigError, UnsupportedSpaceError
+from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
+from rlcourse.losses import ppo_clip_loss, value_loss
+from rlcourse.nets import ActorCritic, check_hidden
+from rlcourse.returns import check_gamma, gae
+from rlcourse.rollouts import RewardScaler, RolloutCollector
+
+__all__ = ["Config", "Result", "train", "make_agent", "explained_variance"]
+
+
+@dataclass
+class Config:
+    """Hyperparameters of a PPO run (defaults: tuned for CartPole-v1); every field is checked when made."""
+
+    env_id: str = "CartPole-v1"
+    """Gymnasium id: flat Box observations, Discrete or Box actions."""
+    seed: int = 0
+    """Seeds the networks, the action sampling and the training envs; the evaluation env gets ``seed + 1_000_000``."""
+    total_steps: int = 50_000
+    """Budget in env steps (all envs together)."""
+    num_envs: int = 8
+    """Envs stepped side by side, :math:`N`."""
+    num_steps: int = 32
+    """Steps per env per rollout, :math:`T`; a rollout holds :math:`N T` samples."""
+    gamma: float = 0.98
+    r"""Discount :math:`\gamma`."""
+    gae_lambda: float = 0.8
+    r"""GAE's :math:`\lambda`."""
+    lr: float = 1e-3
+    r"""Adam's learning rate :math:`\alpha` (at the start, if annealed)."""
+    anneal_lr: bool = True
+    """Decay the learning rate linearly to 0 over the budget."""
+    epochs: int = 20
+    """Passes over each rollout, :math:`K`."""
+    minibatch_size: int = 256
+    """Samples per gradient step; at most :math:`N T`."""
+    clip_eps: float = 0.2
+    r"""Clip range :math:`\epsilon` of the probability ratio."""
+    clip_value: bool = False
+    r"""Clip the critic's change per update to :math:`\epsilon` as well."""
+    vf_coef: float = 0.5
+    """Weight :math:`c_1` of the value loss."""
+    ent_coef: float = 0.0
+    r"""Weight :math:`c_2` of the entropy bonus (the PPO paper's reference: 0.01)."""
+    max_grad_norm: float | None = 0.5
+    """Clip the gradient's global norm to this (None: no clipping)."""
+    normalize_advantages: bool = True
+    """Standardize advantages within each minibatch."""
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden sizes of the actor and of the critic."""
+    orthogonal_init: bool = True
+    """Orthogonal initialization of both networks."""
+    normalize_obs: bool = False
+    """Standardize observations with running statistics (saved with the agent)."""
+    normalize_rewards: bool = False
+    """Divide rewards by a running std of the discounted return."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of a Gaussian policy (continuous actions)."""
+    eval_every: int = 8192
+    """Evaluate at least every this many env steps (rounded up to whole rollouts)."""
+    eval_episodes: int = 20
+    """Episodes per evaluation."""
+    stop_when_solved: bool = True
+    """Stop at the first evaluation that reaches the env's threshold."""
+
+    def __post_init__(self):
+        self.gamma = check_gamma(self.gamma)
+        self.hidden = check_hidden(self.hidden)
+        if not 0.0 <= self.gae_lambda <= 1.0:
+            raise ConfigError(f"gae_lambda must be in [0, 1], got {self.gae_lambda}")
+        if not self.lr > 0:
+            raise ConfigError(f"the learning rate must be positive, got {self.lr}")
+        if not self.clip_eps > 0:
+            raise ConfigError(f"the clip epsilon must be positive, got {self.clip_eps}")
+        for name in ("total_steps", "num_envs", "num_steps", "epochs", "minibatch_size", "eval_every", "eval_episodes"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        if self.minibatch_size > self.num_envs * self.num_steps:
+            raise ConfigError(f"minibatch_size {self.minibatch_size} is larger than a rollout "
+                              f"(num_envs * num_steps = {self.num_envs * self.num_steps}); lower it or collect more")
+        check_env_id(self.env_id)
+        env = make_env(self.env_id)
+        try:
+            flat_observations(env.observation_space, self.env_id, "PPO")
+            _action_kind(env.action_space, self.env_id, "PPO")
+        finally:
+            env.close()
+
+
+def _action_kind(space: gym.Space, env_id: str, algo: str) -> dict:
+    if isinstance(space, gym.spaces.Discrete) and int(space.start) == 0:
+        return {"n_actions": int(space.n)}
+    if isinstance(space, gym.spaces.Box) and len(space.shape) == 1:
+        return {"act_dim": int(space.shape[0])}
+    raise UnsupportedSpaceError(f"{algo} here needs a Discrete or a flat Box action space, but {env_id} has {space}")
+
+
+def make_agent(config, obs_space: gym.Space, action_space: gym.Space) -> ActorCritic:
+    """The actor-critic a config asks for, initialized from ``config.seed`` without touching the global RNG."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(config.seed)
+        return ActorCritic(flat_observations(obs_space, config.env_id, "PPO"),
+                           **_action_kind(action_space, config.env_id, "PPO"), hidden=config.hidden,
+                           orthogonal_init=config.orthogonal_init, normalize_obs=config.normalize_obs,
+                           log_std_init=config.log_std_init)
+
+
+def explained_variance(predicted: np.ndarray, target: np.ndarray) -> float:
+    r""":math:`1 - \operatorname{Var}[y - \hat y] / \operatorname{Var}[y]`: 1 for a perfect critic, 0 for a constant one.
+
+    >>> explained_variance(np.array([1.0, 2.0, 3.0]), np.array([1.0, 2.0, 3.0]))
+    1.0
+    """
+    var = np.var(target)
+    return float("nan") if var == 0 else float(1 - np.var(target - predicted) / var)
+
+
+@dataclass
+class Result:
+    """What a run returns: the trained agent and its history."""
+
+    agent: ActorCritic
+    config: Config
+    episode_returns: list[float] = field(default_factory=list)
+    """Undiscounted return of each finished training episode."""
+    evaluations: list[dict] = field(default_factory=list)
+    """One row per evaluation: ``env_steps``, ``wall_s``, ``mean``, ``std``."""
+    diagnostics: list[dict] = field(default_factory=list)
+    """One row per update: ``env_steps``, ``approx_kl``, ``clipfrac``, ``explained_variance``, losses, ``entropy``."""
+    env_steps: int = 0
+    solved: bool = False
+    wall_s: float = 0.0
+
+    @property
+    def episodes(self) -> int:
+        return len(self.episode_returns)
+
+    @property
+    def final_eval_mean(self) -> float:
+        return self.evaluations[-1]["mean"] if self.evaluations else float("nan")
+
+    def summary(self, algo: str = "ppo") -> dict:
+        """The JSON summary printed by ``rlcourse train --json``."""
+        return {"algo": algo, "env": self.config.env_id, "seed": self.config.seed, "solved": self.solved,
+                "episodes": self.episodes, "env_steps": self.env_steps, "wall_s": round(self.wall_s, 3),
+                "final_eval_mean": self.final_eval_mean, "config": asdict(self.config)}
+
+
+def train(config: Config, callback: Callable[[Result], None] | None = None) -> Result:
+    """Train an actor-critic by PPO; ``callback(result)`` is called after every update."""
+    start = time.perf_counter()
+    envs = make_vec_env(config.env_id, config.num_envs, seed=config.seed)
+    agent = make_agent(config, envs.single_observation_space, envs.single_action_space)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=config.lr, eps=1e-5)
+    collector = RolloutCollector(envs, agent, seed=config.seed)
+    scaler = RewardScaler(config.num_envs, config.gamma) if config.normalize_rewards else None
+    evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
+    threshold = solved_threshold(config.env_id)
+    result = Result(agent, config)
+    batch = config.num_envs * config.num_steps
+    num_updates = math.ceil(config.total_steps / batch)
+    rng = np.random.default_rng(config.seed)  # minibatch shuffling
+    next_eval = config.eval_every
+
+    for update in range(num_updates):
+        if config.anneal_lr:
+            optimizer.param_groups[0]["lr"] = config.lr * (1 - update / num_updates)
+
+        # 1. Collect a rollout.
+        ro = collector.collect(config.num_steps)
+        result.env_steps += ro.steps
+
+        # 2. Values, old log-probabilities, advantages (one batched pass, no gradient).
+        obs = torch.as_tensor(ro.obs)
+        with torch.no_grad():
+            values = agent.value(obs).numpy()  # (T + 1, N)
+            old_log_probs = agent.log_prob(agent.dist(obs[:-1]), torch.as_tensor(ro.actions))
+        rewards = scaler(ro) if scaler is not None else ro.rewards
+        advantages, returns = gae(rewards, values[:-1], values[1:], ro.terminated, ro.truncated,
+                                  config.gamma, config.gae_lambda)
+
+        # Flatten the valid samples into one batch.
+        keep = torch.as_tensor(ro.valid.reshape(-1))
+        b_obs = obs[:-1].reshape(batch, -1)[keep]
+        b_actions = torch.as_tensor(ro.actions).reshape(batch, *ro.actions.shape[2:])[keep]
+        b_old_log_probs = old_log_probs.reshape(-1)[keep]
+        b_adv = torch.as_tensor(advantages, dtype=torch.float32).reshape(-1)[keep]
+        b_returns = torch.as_tensor(returns, dtype=torch.float32).reshape(-1)[keep]
+        b_values = torch.as_tensor(values[:-1], dtype=torch.float32).reshape(-1)[keep]
+        n = len(b_obs)
+
+        # 3. K epochs of minibatch updates.
+        stats = []
+        for _ in range(config.epochs):
+            order = torch.as_tensor(rng.permutation(n))
+            for lo in range(0, n, config.minibatch_size):
+                mb = order[lo:lo + config.minibatch_size]
+                dist = agent.dist(b_obs[mb])
+                adv = b_adv[mb]
+                if config.normalize_advantages and len(mb) > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                pg_loss, diag = ppo_clip_loss(agent.log_prob(dist, b_actions[mb]), b_old_log_probs[mb], adv,
+                                              config.clip_eps)
+                v_loss = value_loss(agent.value(b_obs[mb]), b_returns[mb], b_values[mb],
+                                    config.clip_eps if config.clip_value else None)
+                entropy = agent.entropy(dist).mean()
+                loss = pg_loss + config.vf_coef * v_loss - config.ent_coef * entropy
+                optimizer.zero_grad()
+                loss.backward()
+                if config.max_grad_norm is not None:
+                    torch.nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
+                optimizer.step()
+                stats.append((diag.approx_kl, diag.clipfrac, pg_loss.item(), v_loss.item(), entropy.item()))
+        if agent.obs_norm is not None:
+            agent.obs_norm.update(ro.obs[:-1][ro.valid])
+        kl, clipfrac, pg, vl, ent = np.mean(stats, axis=0)
+        result.diagnostics.append({"env_steps": result.env_steps, "approx_kl": kl, "clipfrac": clipfrac,
+                                   "policy_loss": pg, "value_loss": vl, "entropy": ent,
+                                   "explained_variance": explained_variance(b_values.numpy(), b_returns.numpy())})
+        result.episode_returns = collector.episode_returns
+
+        # 4. Evaluate the policy's mode by the protocol.
+        if result.env_steps >= next_eval or update == num_updates - 1:
+            next_eval += config.eval_every
+            ev = evaluator(agent.mode)
+            result.wall_s = time.perf_counter() - start
+            result.evaluations.append({"env_steps": result.env_steps, "wall_s": result.wall_s,
+                                       "mean": ev.mean, "std": ev.std})
+            result.solved = threshold is not None and ev.mean >= threshold
+        if callback is not None:
+            callback(result)
+        if result.solved and config.stop_when_solved:
+            break
+
+    envs.close()
+    evaluator.close()
+    result.wall_s = time.perf_counter() - start
+    return result

@@ -1,0 +1,131 @@
+r"""Collecting fixed-length rollouts from a vector env, for actor-critic methods.
+
+A rollout is ``T`` steps of ``N`` envs stepped together. Gymnasium 1.x vector
+envs reset an env *on the step after* its episode ends ("next-step"
+autoreset): the step that ends an episode returns that episode's final
+observation, and the following step ignores its action and returns the first
+observation of the next episode, with reward 0. So:
+
+* ``obs[t + 1]`` after a terminated or truncated step is the episode's final
+  observation: exactly the state whose value a truncation bootstraps;
+* the step after it is not a real transition, and ``valid`` marks it False so
+  that no loss learns from it.
+
+=================  =========================  =======================================
+field              shape                      meaning
+=================  =========================  =======================================
+``obs``            ``(T + 1, N, obs_dim)``    :math:`s_t` acted on at step t; ``obs[T]`` follows the last step
+``actions``        ``(T, N)`` or ``(T, N, act_dim)``  :math:`a_t` as sampled (before clipping to the bounds)
+``rewards``        ``(T, N)``                 :math:`r_t`, as the env paid them
+``terminated``     ``(T, N)``                 the step ended the episode for real
+``truncated``      ``(T, N)``                 the step hit the time limit
+``valid``          ``(T, N)``                 False for the reset steps described above
+=================  =========================  =======================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+__all__ = ["Rollout", "RolloutCollector", "RewardScaler"]
+
+
+@dataclass
+class Rollout:
+    obs: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    valid: np.ndarray
+
+    @property
+    def steps(self) -> int:
+        """Env steps this rollout cost: ``T * N``."""
+        return self.rewards.size
+
+
+class RolloutCollector:
+    """Steps a vector env with an agent's sampled actions and keeps the episode statistics.
+
+    Args:
+        envs: a Gymnasium vector env, already reset with its seed (``rlcourse.envs.make_vec_env``).
+        agent: anything with ``sample(obs, generator)`` returning a batch of actions.
+        seed: seeds the action sampling.
+    """
+
+    def __init__(self, envs: gym.vector.VectorEnv, agent, seed: int):
+        self.envs, self.agent = envs, agent
+        self.generator = torch.Generator().manual_seed(seed)
+        self.obs, _ = envs.reset()
+        self.num_envs = envs.num_envs
+        self.resetting = np.zeros(self.num_envs, dtype=bool)  # this env's next step is an autoreset
+        self.continuous = isinstance(envs.single_action_space, gym.spaces.Box)
+        self.running_return = np.zeros(self.num_envs)
+        self.running_length = np.zeros(self.num_envs, dtype=np.int64)
+        self.episode_returns: list[float] = []
+        """Undiscounted return of every finished training episode, in order."""
+        self.episode_lengths: list[int] = []
+
+    def collect(self, num_steps: int) -> Rollout:
+        """Step every env ``num_steps`` times from where the last rollout stopped."""
+        T, N = num_steps, self.num_envs
+        obs = np.empty((T + 1, N, *self.obs.shape[1:]), dtype=np.float32)
+        actions, rewards = [], np.empty((T, N))
+        terminated, truncated, valid = (np.empty((T, N), dtype=bool) for _ in range(3))
+        for t in range(T):
+            obs[t] = self.obs
+            action = self.agent.sample(self.obs, self.generator)
+            actions.append(action)
+            if self.continuous:
+                space = self.envs.single_action_space
+                action = np.clip(action, space.low, space.high)
+            self.obs, reward, term, trunc, info = self.envs.step(action)
+            rewards[t], terminated[t], truncated[t], valid[t] = reward, term, trunc, ~self.resetting
+            self.running_return += np.where(self.resetting, 0.0, reward)
+            self.running_length += ~self.resetting
+            for n in np.flatnonzero(term | trunc):
+                self.episode_returns.append(float(self.running_return[n]))
+                self.episode_lengths.append(int(self.running_length[n]))
+            self.running_return[term | trunc] = 0.0
+            self.running_length[term | trunc] = 0
+            self.resetting = term | trunc
+        obs[T] = self.obs
+        return Rollout(obs, np.asarray(actions), rewards, terminated, truncated, valid)
+
+
+class RewardScaler:
+    r"""Divides rewards by a running standard deviation of the discounted return.
+
+    For continuous control, rewards of very different scales make the critic's
+    regression targets (and so the advantages) badly scaled. This keeps, per env,
+    the discounted sum :math:`G \leftarrow \gamma G + r` (reset at each episode's
+    end) and divides every reward by the standard deviation of all :math:`G`
+    seen so far: the same idea as Gymnasium's ``NormalizeReward`` wrapper, but
+    applied to a rollout after collection, so that the episode statistics and
+    the evaluation keep the env's own rewards.
+    """
+
+    def __init__(self, num_envs: int, gamma: float, eps: float = 1e-8):
+        self.gamma, self.eps = gamma, eps
+        self.discounted = np.zeros(num_envs)
+        self.mean, self.var, self.count = 0.0, 1.0, eps
+
+    def __call__(self, rollout: Rollout) -> np.ndarray:
+        """Scaled copy of ``rollout.rewards``, updating the running statistics."""
+        returns = np.empty_like(rollout.rewards)
+        for t in range(len(rollout.rewards)):
+            self.discounted = np.where(rollout.valid[t], self.gamma * self.discounted + rollout.rewards[t], 0.0)
+            returns[t] = self.discounted
+            self.discounted = np.where(rollout.terminated[t] | rollout.truncated[t], 0.0, self.discounted)
+        batch = returns[rollout.valid]
+        b_mean, b_var, b_count = batch.mean(), batch.var(), batch.size
+        delta, total = b_mean - self.mean, self.count + b_count
+        self.mean += delta * b_count / total
+        self.var = (self.var * self.count + b_var * b_count + delta**2 * self.count * b_count / total) / total
+        self.count = total
+        return rollout.rewards / np.sqrt(self.var + self.eps)
