@@ -44,8 +44,7 @@ SETTINGS = {
     },
     "Pendulum-v1": {
         "budget": 200_000, "eval_every": 10_240,
-        "ours": dict(num_envs=8, num_steps=256, gamma=0.9, gae_lambda=0.95, epochs=10, minibatch_size=256,
-                     lr=1e-3, normalize_obs=True, normalize_rewards=True),
+        "ours": {},  # rlcourse.ppo.PRESETS["Pendulum-v1"]
         "sb3": dict(n_envs=4, n_steps=1024, batch_size=64, gae_lambda=0.95, gamma=0.9, n_epochs=10, ent_coef=0.0,
                     learning_rate=1e-3, clip_range=0.2, use_sde=True, sde_sample_freq=4),
     },
@@ -54,8 +53,8 @@ SETTINGS = {
 
 def run_ours(env_id: str, seed: int) -> dict:
     s = SETTINGS[env_id]
-    result = ppo.train(ppo.Config(env_id=env_id, seed=seed, total_steps=s["budget"], eval_every=s["eval_every"],
-                                  **s["ours"]))
+    result = ppo.train(ppo.Config.for_env(env_id, seed=seed, total_steps=s["budget"], eval_every=s["eval_every"],
+                                          **s["ours"]))
     return {"solved": result.solved, "env_steps": result.env_steps, "wall_s": result.wall_s,
             "final": result.final_eval_mean}
 

@@ -12,7 +12,7 @@ config and the package version. It is
   but plain data: loading a checkpoint never runs code from the file.
 
 >>> import tempfile, pathlib
->>> from rlcourse.nets import CategoricalPolicy
+>>> from rlcourse.nets import ActorCritic, CategoricalPolicy
 >>> path = pathlib.Path(tempfile.mkdtemp()) / "policy.pt"
 >>> _ = save(path, CategoricalPolicy(4, 2), algo="reinforce", env_id="CartPole-v1")
 >>> policy, meta = load_policy(path, env_id="CartPole-v1")
@@ -30,13 +30,13 @@ import torch
 
 from rlcourse import __version__
 from rlcourse.errors import CheckpointError
-from rlcourse.nets import CategoricalPolicy
+from rlcourse.nets import ActorCritic, CategoricalPolicy
 
 __all__ = ["FORMAT", "save", "load", "load_policy"]
 
 FORMAT = "rlcourse-checkpoint"
 FORMAT_VERSION = 1
-POLICY_CLASSES = {"CategoricalPolicy": CategoricalPolicy}
+POLICY_CLASSES = {"CategoricalPolicy": CategoricalPolicy, "ActorCritic": ActorCritic}
 
 
 def save(path, policy: torch.nn.Module, *, algo: str, env_id: str, config: dict | None = None,

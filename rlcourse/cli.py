@@ -3,13 +3,15 @@
 ::
 
     rlcourse train reinforce --env CartPole-v1 --seed 0 --out runs/cartpole --json
+    rlcourse train ppo --env Pendulum-v1 --seed 0
     rlcourse evaluate runs/cartpole/policy.pt --episodes 100 --json
 
 ``train`` shows a progress bar on stderr, trains until the env is solved by
 the protocol (:mod:`rlcourse.evaluation`) or the budget is spent, and writes
 into ``--out``: ``policy.pt`` (the checkpoint), ``learning_curve.png``,
-``learning_curve.csv`` (one row per training episode) and
-``evaluations.csv``. With ``--json`` the last line on stdout is one JSON
+``learning_curve.csv`` (one row per training episode),
+``evaluations.csv`` and, for A2C and PPO, ``diagnostics.csv`` (one row per
+update: approximate KL, clip fraction, explained variance, losses, entropy). With ``--json`` the last line on stdout is one JSON
 object summarizing the run.
 
 Bad input (an unknown env, an unsupported action space, a hyperparameter out
@@ -79,6 +81,26 @@ def _parser() -> argparse.ArgumentParser:
     rf.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     rf.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
+    for name, module_help in [("a2c", "advantage actor-critic with GAE (discrete or continuous actions)"),
+                              ("ppo", "PPO with the clipped objective (discrete or continuous actions)")]:
+        ac = algos.add_parser(name, help=module_help)
+        ac.add_argument("--env", default="CartPole-v1", help="Gymnasium env id (default: %(default)s)")
+        ac.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+        ac.add_argument("--total-steps", type=_positive_int, default=None,
+                        help="budget in env steps (default: the env's preset, else the config's)")
+        ac.add_argument("--gamma", type=float, default=None, help="discount in [0, 1] (default: preset)")
+        ac.add_argument("--lr", type=float, default=None, help="Adam learning rate (default: preset)")
+        ac.add_argument("--hidden", type=_hidden, default=None, help="hidden layer sizes (default: 64,64)")
+        ac.add_argument("--num-envs", type=_positive_int, default=None, help="envs stepped side by side")
+        if name == "ppo":
+            ac.add_argument("--clip-eps", type=float, default=None, help="clip range epsilon > 0 (default: 0.2)")
+            ac.add_argument("--minibatch-size", type=_positive_int, default=None,
+                            help="samples per gradient step, at most num_envs * num_steps")
+        ac.add_argument("--no-stop", action="store_true", help="keep training after the env is solved")
+        ac.add_argument("--out", type=pathlib.Path, default=None, help=f"output folder (default: runs/{name}-ENV-seedSEED)")
+        ac.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
+        ac.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
     ev = commands.add_parser("evaluate", help="evaluate a saved policy by the protocol")
     ev.add_argument("checkpoint", type=pathlib.Path, help="a policy.pt written by 'rlcourse train'")
     ev.add_argument("--episodes", type=_positive_int, default=100, help="evaluation episodes (default: %(default)s)")
@@ -88,33 +110,53 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _train_reinforce(args) -> dict:
+def _config(args):
+    """The algorithm's module and the config the flags ask for."""
+    if args.algo == "reinforce":
+        from rlcourse import reinforce
+
+        return reinforce, reinforce.Config(env_id=args.env, seed=args.seed, gamma=args.gamma, lr=args.lr,
+                                           hidden=args.hidden, max_episodes=args.max_episodes,
+                                           stop_when_solved=not args.no_stop)
+    from rlcourse import a2c, ppo
+
+    flags = {"total_steps": args.total_steps, "gamma": args.gamma, "lr": args.lr, "hidden": args.hidden,
+             "num_envs": args.num_envs, "clip_eps": getattr(args, "clip_eps", None),
+             "minibatch_size": getattr(args, "minibatch_size", None)}
+    given = {k: v for k, v in flags.items() if v is not None}
+    if args.algo == "ppo":
+        return ppo, ppo.Config.for_env(args.env, seed=args.seed, stop_when_solved=not args.no_stop, **given)
+    return a2c, a2c.Config(env_id=args.env, seed=args.seed, stop_when_solved=not args.no_stop, **given)
+
+
+def _train(args) -> dict:
     import torch
     from tqdm.auto import tqdm
 
-    from rlcourse import reinforce
     from rlcourse.checkpoints import save
     from rlcourse.evaluation import solved_threshold
     from rlcourse.plotting import learning_curve_figure
 
-    config = reinforce.Config(env_id=args.env, seed=args.seed, gamma=args.gamma, lr=args.lr, hidden=args.hidden,
-                              max_episodes=args.max_episodes, stop_when_solved=not args.no_stop)
-    torch.set_num_threads(1)  # tiny networks: one thread is fastest, and leaves a core for the env
-    out = args.out or pathlib.Path("runs") / f"reinforce-{args.env}-seed{args.seed}"
-    bar = tqdm(total=config.max_episodes, unit="ep", desc=f"reinforce {args.env}", disable=args.no_progress,
-               file=sys.stderr)
+    module, config = _config(args)
+    torch.set_num_threads(1)  # small networks: one thread is fastest, and leaves a core for the envs
+    out = args.out or pathlib.Path("runs") / f"{args.algo}-{args.env}-seed{args.seed}"
+    by_episode = args.algo == "reinforce"
+    total = config.max_episodes if by_episode else config.total_steps
+    bar = tqdm(total=total, unit="ep" if by_episode else "step", desc=f"{args.algo} {args.env}",
+               disable=args.no_progress, file=sys.stderr)
 
     def progress(result):
-        bar.update(1)
+        bar.update((result.episodes if by_episode else result.env_steps) - bar.n)
         if result.evaluations:
-            bar.set_postfix(eval=f"{result.final_eval_mean:.1f}", steps=result.env_steps, refresh=False)
+            bar.set_postfix(eval=f"{result.final_eval_mean:.1f}", refresh=False)
 
     try:
-        result = reinforce.train(config, callback=progress)
+        result = module.train(config, callback=progress)
     finally:
         bar.close()
-    summary = result.summary()
-    save(out / "policy.pt", result.policy, algo="reinforce", env_id=args.env,
+    summary = result.summary() if by_episode else result.summary(args.algo)
+    policy = result.policy if by_episode else result.agent
+    save(out / "policy.pt", policy, algo=args.algo, env_id=args.env,
          config={k: (list(v) if isinstance(v, tuple) else v) for k, v in summary["config"].items()},
          extra={k: summary[k] for k in ("solved", "episodes", "env_steps", "wall_s", "final_eval_mean")})
     with open(out / "learning_curve.csv", "w", newline="") as f:
@@ -122,12 +164,19 @@ def _train_reinforce(args) -> dict:
         writer.writerow(["episode", "env_steps", "return"])
         for i, (ret, steps) in enumerate(zip(result.episode_returns, result.episode_steps), start=1):
             writer.writerow([i, steps, ret])
+    rows = result.evaluations
     with open(out / "evaluations.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["episode", "env_steps", "wall_s", "mean", "std"])
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["env_steps", "mean"])
         writer.writeheader()
-        writer.writerows(result.evaluations)
-    learning_curve_figure(result, title=f"REINFORCE on {args.env}, seed {args.seed}",
-                          threshold=solved_threshold(args.env)).savefig(out / "learning_curve.png", dpi=120)
+        writer.writerows(rows)
+    if not by_episode and result.diagnostics:
+        with open(out / "diagnostics.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(result.diagnostics[0]))
+            writer.writeheader()
+            writer.writerows(result.diagnostics)
+    learning_curve_figure(result, title=f"{args.algo.upper() if args.algo != 'reinforce' else 'REINFORCE'} on "
+                          f"{args.env}, seed {args.seed}", threshold=solved_threshold(args.env),
+                          x="episode" if by_episode else "env_steps").savefig(out / "learning_curve.png", dpi=120)
     summary["out"] = str(out)
     if not args.json:
         verdict = "solved" if result.solved else "not solved"
@@ -160,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(exit_.code or 0)
     try:
         if args.command == "train":
-            summary = _train_reinforce(args)
+            summary = _train(args)
         else:
             summary = _evaluate(args)
     except RLCourseError as err:

@@ -149,14 +149,14 @@ class NumpyActor:
                 raise TypeError(f"NumpyActor supports Linear, Tanh and ReLU layers, not {type(module).__name__}")
 
     def logits(self, obs: np.ndarray) -> np.ndarray:
-        """:math:`f_\phi(s)` for one observation ``(obs_dim,)`` or a batch ``(B, obs_dim)``."""
+        r""":math:`f_\phi(s)` for one observation ``(obs_dim,)`` or a batch ``(B, obs_dim)``."""
         x = np.asarray(obs, dtype=np.float32)
         for layer in self.layers:
             x = x @ layer[0] + layer[1] if isinstance(layer, tuple) else layer(x)
         return x
 
     def sample(self, obs: np.ndarray, rng: np.random.Generator) -> int:
-        """Draw :math:`a \sim \pi_\phi(\cdot \mid s)` for one observation ``(obs_dim,)``, by inverting the CDF."""
+        r"""Draw :math:`a \sim \pi_\phi(\cdot \mid s)` for one observation ``(obs_dim,)``, by inverting the CDF."""
         logits = self.logits(obs)
         cdf = np.cumsum(np.exp(logits - logits.max()))
         return min(int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right")), len(cdf) - 1)

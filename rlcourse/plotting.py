@@ -32,18 +32,28 @@ def smooth(y: Sequence[float], window: int = 10) -> np.ndarray:
 
 
 def plot_learning_curve(ax: Axes, result, label: str | None = None, color: str | None = None,
-                        threshold: float | None = None) -> Axes:
-    """Training returns per episode (faint), their moving average, and the greedy evaluations (dots)."""
-    episodes = np.arange(1, len(result.episode_returns) + 1)
-    (line,) = ax.plot(episodes, smooth(result.episode_returns), color=color, label=label or "training (moving avg.)")
-    ax.plot(episodes, result.episode_returns, color=line.get_color(), alpha=0.2, lw=0.8)
+                        threshold: float | None = None, x: str = "episode") -> Axes:
+    """Training returns (faint), their moving average, and the protocol's evaluations (dots).
+
+    ``x="episode"`` plots against training episodes (REINFORCE); ``x="env_steps"``
+    against env steps, for results that record ``episode_steps`` (A2C, PPO).
+    """
+    if x == "episode":
+        xs = np.arange(1, len(result.episode_returns) + 1)
+        eval_x = [e["episode"] for e in result.evaluations]
+    elif x == "env_steps":
+        xs = np.asarray(result.episode_steps)
+        eval_x = [e["env_steps"] for e in result.evaluations]
+    else:
+        raise ValueError(f"x must be 'episode' or 'env_steps', got {x!r}")
+    (line,) = ax.plot(xs, smooth(result.episode_returns), color=color, label=label or "training (moving avg.)")
+    ax.plot(xs, result.episode_returns, color=line.get_color(), alpha=0.2, lw=0.8)
     if result.evaluations:
-        ev = result.evaluations
-        ax.plot([e["episode"] for e in ev], [e["mean"] for e in ev], "o", ms=3, color=line.get_color(),
-                label=None if label else "greedy evaluation (20 episodes)")
+        ax.plot(eval_x, [e["mean"] for e in result.evaluations], "o", ms=3, color=line.get_color(),
+                label=None if label else "evaluation (20 episodes)")
     if threshold is not None:
         ax.axhline(threshold, color="grey", ls="--", lw=1, label=f"solved ({threshold:g})")
-    ax.set_xlabel("episode")
+    ax.set_xlabel("episode" if x == "episode" else "env steps")
     ax.set_ylabel("return")
     return ax
 
@@ -59,11 +69,11 @@ def plot_median_band(ax: Axes, curves: np.ndarray, x: Sequence[float] | None = N
     return ax
 
 
-def learning_curve_figure(result, title: str = "", threshold: float | None = None) -> Figure:
+def learning_curve_figure(result, title: str = "", threshold: float | None = None, x: str = "episode") -> Figure:
     """A stand-alone figure of :func:`plot_learning_curve`, e.g. to save as PNG."""
     fig = Figure(figsize=(6, 3.5), layout="constrained")
     ax = fig.add_subplot()
-    plot_learning_curve(ax, result, threshold=threshold)
+    plot_learning_curve(ax, result, threshold=threshold, x=x)
     ax.set_title(title)
     ax.legend(loc="lower right", fontsize=8)
     return fig

@@ -42,10 +42,10 @@ from rlcourse.errors import ConfigError, UnsupportedSpaceError
 from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
 from rlcourse.losses import ppo_clip_loss, value_loss
 from rlcourse.nets import ActorCritic, check_hidden
-from rlcourse.returns import check_gamma, gae
-from rlcourse.rollouts import RewardScaler, RolloutCollector
+from rlcourse.returns import check_gamma
+from rlcourse.rollouts import RewardScaler, RolloutCollector, make_batch
 
-__all__ = ["Config", "Result", "train", "make_agent", "explained_variance"]
+__all__ = ["Config", "PRESETS", "Result", "train", "make_agent", "explained_variance"]
 
 
 @dataclass
@@ -96,12 +96,17 @@ class Config:
     """Divide rewards by a running std of the discounted return."""
     log_std_init: float = 0.0
     """Initial log standard deviation of a Gaussian policy (continuous actions)."""
-    eval_every: int = 8192
-    """Evaluate at least every this many env steps (rounded up to whole rollouts)."""
+    eval_every: int = 2048
+    """Evaluate every this many env steps, rounded up to whole rollouts (the protocol asks for at most 8192)."""
     eval_episodes: int = 20
     """Episodes per evaluation."""
     stop_when_solved: bool = True
     """Stop at the first evaluation that reaches the env's threshold."""
+
+    @classmethod
+    def for_env(cls, env_id: str, **overrides) -> Config:
+        """The config tuned for ``env_id`` (see :data:`PRESETS`; the defaults elsewhere), with ``overrides``."""
+        return cls(env_id=env_id, **{**PRESETS.get(env_id, {}), **overrides})
 
     def __post_init__(self):
         self.gamma = check_gamma(self.gamma)
@@ -125,6 +130,13 @@ class Config:
             _action_kind(env.action_space, self.env_id, "PPO")
         finally:
             env.close()
+
+
+#: Hyperparameters tuned here for envs other than CartPole-v1 (whose are the defaults).
+PRESETS = {
+    "Pendulum-v1": dict(total_steps=200_000, num_envs=8, num_steps=256, gamma=0.9, gae_lambda=0.95, epochs=10,
+                        minibatch_size=256, lr=1e-3, normalize_obs=True, normalize_rewards=True, eval_every=10_240),
+}
 
 
 def _action_kind(space: gym.Space, env_id: str, algo: str) -> dict:
@@ -163,6 +175,8 @@ class Result:
     config: Config
     episode_returns: list[float] = field(default_factory=list)
     """Undiscounted return of each finished training episode."""
+    episode_steps: list[int] = field(default_factory=list)
+    """Env steps taken (all envs together) when each of those episodes finished."""
     evaluations: list[dict] = field(default_factory=list)
     """One row per evaluation: ``env_steps``, ``wall_s``, ``mean``, ``std``."""
     diagnostics: list[dict] = field(default_factory=list)
@@ -210,24 +224,9 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
         ro = collector.collect(config.num_steps)
         result.env_steps += ro.steps
 
-        # 2. Values, old log-probabilities, advantages (one batched pass, no gradient).
-        obs = torch.as_tensor(ro.obs)
-        with torch.no_grad():
-            values = agent.value(obs).numpy()  # (T + 1, N)
-            old_log_probs = agent.log_prob(agent.dist(obs[:-1]), torch.as_tensor(ro.actions))
-        rewards = scaler(ro) if scaler is not None else ro.rewards
-        advantages, returns = gae(rewards, values[:-1], values[1:], ro.terminated, ro.truncated,
-                                  config.gamma, config.gae_lambda)
-
-        # Flatten the valid samples into one batch.
-        keep = torch.as_tensor(ro.valid.reshape(-1))
-        b_obs = obs[:-1].reshape(batch, -1)[keep]
-        b_actions = torch.as_tensor(ro.actions).reshape(batch, *ro.actions.shape[2:])[keep]
-        b_old_log_probs = old_log_probs.reshape(-1)[keep]
-        b_adv = torch.as_tensor(advantages, dtype=torch.float32).reshape(-1)[keep]
-        b_returns = torch.as_tensor(returns, dtype=torch.float32).reshape(-1)[keep]
-        b_values = torch.as_tensor(values[:-1], dtype=torch.float32).reshape(-1)[keep]
-        n = len(b_obs)
+        # 2. Values, old log-probabilities, GAE advantages: one batched pass, no gradient.
+        b = make_batch(agent, ro, config.gamma, config.gae_lambda, scaler(ro) if scaler is not None else None)
+        n = len(b)
 
         # 3. K epochs of minibatch updates.
         stats = []
@@ -235,13 +234,13 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
             order = torch.as_tensor(rng.permutation(n))
             for lo in range(0, n, config.minibatch_size):
                 mb = order[lo:lo + config.minibatch_size]
-                dist = agent.dist(b_obs[mb])
-                adv = b_adv[mb]
+                dist = agent.dist(b.obs[mb])
+                adv = b.advantages[mb]
                 if config.normalize_advantages and len(mb) > 1:
                     adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-                pg_loss, diag = ppo_clip_loss(agent.log_prob(dist, b_actions[mb]), b_old_log_probs[mb], adv,
+                pg_loss, diag = ppo_clip_loss(agent.log_prob(dist, b.actions[mb]), b.log_probs[mb], adv,
                                               config.clip_eps)
-                v_loss = value_loss(agent.value(b_obs[mb]), b_returns[mb], b_values[mb],
+                v_loss = value_loss(agent.value(b.obs[mb]), b.returns[mb], b.values[mb],
                                     config.clip_eps if config.clip_value else None)
                 entropy = agent.entropy(dist).mean()
                 loss = pg_loss + config.vf_coef * v_loss - config.ent_coef * entropy
@@ -256,8 +255,8 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
         kl, clipfrac, pg, vl, ent = np.mean(stats, axis=0)
         result.diagnostics.append({"env_steps": result.env_steps, "approx_kl": kl, "clipfrac": clipfrac,
                                    "policy_loss": pg, "value_loss": vl, "entropy": ent,
-                                   "explained_variance": explained_variance(b_values.numpy(), b_returns.numpy())})
-        result.episode_returns = collector.episode_returns
+                                   "explained_variance": explained_variance(b.values.numpy(), b.returns.numpy())})
+        result.episode_returns, result.episode_steps = collector.episode_returns, collector.episode_end_steps
 
         # 4. Evaluate the policy's mode by the protocol.
         if result.env_steps >= next_eval or update == num_updates - 1:

@@ -31,7 +31,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-__all__ = ["Rollout", "RolloutCollector", "RewardScaler"]
+from rlcourse.returns import gae
+
+__all__ = ["Rollout", "RolloutCollector", "RewardScaler", "Batch", "make_batch"]
 
 
 @dataclass
@@ -70,6 +72,9 @@ class RolloutCollector:
         self.episode_returns: list[float] = []
         """Undiscounted return of every finished training episode, in order."""
         self.episode_lengths: list[int] = []
+        self.episode_end_steps: list[int] = []
+        """Env steps taken (all envs together) when each episode finished."""
+        self.steps = 0
 
     def collect(self, num_steps: int) -> Rollout:
         """Step every env ``num_steps`` times from where the last rollout stopped."""
@@ -88,7 +93,9 @@ class RolloutCollector:
             rewards[t], terminated[t], truncated[t], valid[t] = reward, term, trunc, ~self.resetting
             self.running_return += np.where(self.resetting, 0.0, reward)
             self.running_length += ~self.resetting
+            self.steps += N
             for n in np.flatnonzero(term | trunc):
+                self.episode_end_steps.append(self.steps)
                 self.episode_returns.append(float(self.running_return[n]))
                 self.episode_lengths.append(int(self.running_length[n]))
             self.running_return[term | trunc] = 0.0
@@ -129,3 +136,45 @@ class RewardScaler:
         self.var = (self.var * self.count + b_var * b_count + delta**2 * self.count * b_count / total) / total
         self.count = total
         return rollout.rewards / np.sqrt(self.var + self.eps)
+
+
+@dataclass
+class Batch:
+    """A rollout's valid samples, flattened to ``(B, ...)`` tensors, with their advantages and targets."""
+
+    obs: torch.Tensor
+    actions: torch.Tensor
+    log_probs: torch.Tensor
+    r"""Log-probabilities under the policy that collected the data, :math:`\log\pi_{\phi_\text{old}}(a_t \mid s_t)`."""
+    values: torch.Tensor
+    r"""The critic's :math:`V(s_t)` when the data was collected."""
+    advantages: torch.Tensor
+    returns: torch.Tensor
+    """The critic's regression targets, ``advantages + values``."""
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+
+def make_batch(agent, rollout: Rollout, gamma: float, lam: float, rewards: np.ndarray | None = None,
+               bootstrap_truncation: bool = True) -> Batch:
+    """Evaluate the critic and the old policy on a rollout in one batched pass, and compute GAE.
+
+    ``rewards`` replaces the rollout's rewards (e.g. scaled by :class:`RewardScaler`).
+    ``bootstrap_truncation=False`` treats a time-limit truncation as a termination:
+    a mistake, kept as a switch so the book can measure what it costs.
+    """
+    T, N = rollout.rewards.shape
+    obs = torch.as_tensor(rollout.obs)
+    actions = torch.as_tensor(rollout.actions)
+    with torch.no_grad():
+        values = agent.value(obs).numpy()  # (T + 1, N): V(s_t) and, shifted by one, V(s_{t+1})
+        log_probs = agent.log_prob(agent.dist(obs[:-1]), actions)  # (T, N)
+    terminated = rollout.terminated if bootstrap_truncation else rollout.terminated | rollout.truncated
+    advantages, returns = gae(rollout.rewards if rewards is None else rewards, values[:-1], values[1:],
+                              terminated, rollout.truncated, gamma, lam)
+    keep = torch.as_tensor(rollout.valid.reshape(-1))
+    flat = lambda x: torch.as_tensor(x, dtype=torch.float32).reshape(T * N, *x.shape[2:])[keep]  # noqa: E731
+    return Batch(obs=obs[:-1].reshape(T * N, -1)[keep], actions=actions.reshape(T * N, *actions.shape[2:])[keep],
+                 log_probs=log_probs.reshape(-1)[keep], values=flat(values[:-1]), advantages=flat(advantages),
+                 returns=flat(returns))

@@ -91,3 +91,31 @@ def test_bad_checkpoints_from_a_real_process(tmp_path):
         assert done.returncode == 2
         assert done.stderr.strip().splitlines() == [done.stderr.strip().splitlines()[-1]]  # exactly one line
         assert done.stderr.startswith("rlcourse: error: ") and message in done.stderr
+
+
+@pytest.mark.parametrize("algo, env, extra", [("ppo", "CartPole-v1", []), ("a2c", "Pendulum-v1", ["--total-steps", "2048"])])
+def test_train_actor_critic_and_evaluate_its_checkpoint(algo, env, extra, tmp_path, capsys):
+    out = tmp_path / algo
+    assert main(["train", algo, "--env", env, "--out", str(out), "--json", "--no-progress", *extra]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["algo"] == algo and summary["env"] == env
+    assert {"solved", "episodes", "env_steps", "wall_s", "final_eval_mean"} <= set(summary)
+    for name in ("policy.pt", "learning_curve.png", "learning_curve.csv", "evaluations.csv", "diagnostics.csv"):
+        assert (out / name).stat().st_size > 0
+    assert main(["evaluate", str(out / "policy.pt"), "--episodes", "10", "--json"]) == 0
+    evaluation = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert evaluation["episodes"] == 10
+    if algo == "ppo":
+        assert summary["solved"] and evaluation["mean_return"] >= 400
+
+
+@pytest.mark.parametrize("args, message", [
+    (["train", "ppo", "--clip-eps", "0"], "the clip epsilon must be positive, got 0.0"),
+    (["train", "ppo", "--minibatch-size", "999"], "minibatch_size 999 is larger than a rollout"),
+    (["train", "a2c", "--env", "Pendulum-v0"], "did you mean 'Pendulum-v1'"),
+    (["train", "ppo", "--gamma", "-1"], "gamma must be in [0, 1], got -1.0"),
+])
+def test_actor_critic_bad_input(args, message, tmp_path, capsys):
+    assert main([*args, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]

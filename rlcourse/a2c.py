@@ -1,0 +1,169 @@
+r"""Advantage actor-critic (A2C): the policy gradient with a learned baseline.
+
+Repeat until solved or out of budget:
+
+1. collect ``num_steps`` steps from each of ``num_envs`` envs
+   (:class:`rlcourse.rollouts.RolloutCollector`);
+2. compute the critic's values and GAE advantages :math:`A_t`
+   (:func:`rlcourse.rollouts.make_batch`; :math:`\lambda = 1` gives n-step
+   returns minus the baseline, :math:`\lambda = 0` the one-step TD error);
+3. take one gradient step on
+
+   .. math::
+
+       L = -\frac{1}{B}\sum_t \log\pi_\phi(a_t \mid s_t)\, A_t + c_1 \frac{1}{2B}\sum_t (V_\theta(s_t) - \hat R_t)^2
+           - c_2\, \mathcal{H}[\pi_\phi];
+
+4. evaluate the policy's mode by the protocol every ``eval_every`` env steps.
+
+It is PPO without the ratio, the clip and the epochs: each rollout is used for
+exactly one step, then thrown away.
+
+>>> result = train(Config(seed=0, total_steps=2000))
+>>> result.env_steps
+2000
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+from rlcourse.envs import check_env_id, flat_observations, make_env, make_vec_env
+from rlcourse.errors import ConfigError
+from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
+from rlcourse.losses import reinforce_loss, value_loss
+from rlcourse.nets import check_hidden
+from rlcourse.ppo import Result, _action_kind, explained_variance, make_agent
+from rlcourse.returns import check_gamma
+from rlcourse.rollouts import RolloutCollector, make_batch
+
+__all__ = ["Config", "train"]
+
+
+@dataclass
+class Config:
+    """Hyperparameters of an A2C run (defaults: for CartPole-v1); every field is checked when made."""
+
+    env_id: str = "CartPole-v1"
+    """Gymnasium id: flat Box observations, Discrete or Box actions."""
+    seed: int = 0
+    """Seeds the networks, the action sampling and the training envs."""
+    total_steps: int = 100_000
+    """Budget in env steps (all envs together)."""
+    num_envs: int = 8
+    """Envs stepped side by side, :math:`N`."""
+    num_steps: int = 16
+    """Steps per env per update, :math:`T`."""
+    gamma: float = 0.99
+    r"""Discount :math:`\gamma`."""
+    gae_lambda: float = 0.95
+    r"""GAE's :math:`\lambda`."""
+    lr: float = 1e-3
+    r"""Adam's learning rate :math:`\alpha`."""
+    vf_coef: float = 0.5
+    """Weight :math:`c_1` of the value loss."""
+    ent_coef: float = 0.0
+    """Weight :math:`c_2` of the entropy bonus."""
+    max_grad_norm: float | None = 0.5
+    """Clip the gradient's global norm to this (None: no clipping)."""
+    normalize_advantages: bool = False
+    """Standardize the advantages of each batch."""
+    bootstrap_truncation: bool = True
+    r"""Bootstrap :math:`V(s_T)` when the time limit cuts an episode; False treats the cut as a death (a mistake, kept to measure it)."""
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden sizes of the actor and of the critic."""
+    orthogonal_init: bool = True
+    """Orthogonal initialization of both networks."""
+    normalize_obs: bool = False
+    """Standardize observations with running statistics."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of a Gaussian policy."""
+    eval_every: int = 4096
+    """Evaluate every this many env steps, rounded up to whole rollouts (the protocol asks for at most 8192)."""
+    eval_episodes: int = 20
+    """Episodes per evaluation."""
+    stop_when_solved: bool = True
+    """Stop at the first evaluation that reaches the env's threshold."""
+
+    def __post_init__(self):
+        self.gamma = check_gamma(self.gamma)
+        self.hidden = check_hidden(self.hidden)
+        if not 0.0 <= self.gae_lambda <= 1.0:
+            raise ConfigError(f"gae_lambda must be in [0, 1], got {self.gae_lambda}")
+        if not self.lr > 0:
+            raise ConfigError(f"the learning rate must be positive, got {self.lr}")
+        for name in ("total_steps", "num_envs", "num_steps", "eval_every", "eval_episodes"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        check_env_id(self.env_id)
+        env = make_env(self.env_id)
+        try:
+            flat_observations(env.observation_space, self.env_id, "A2C")
+            _action_kind(env.action_space, self.env_id, "A2C")
+        finally:
+            env.close()
+
+
+def train(config: Config, callback: Callable[[Result], None] | None = None) -> Result:
+    """Train an actor-critic by A2C; ``callback(result)`` is called after every update."""
+    start = time.perf_counter()
+    envs = make_vec_env(config.env_id, config.num_envs, seed=config.seed)
+    agent = make_agent(config, envs.single_observation_space, envs.single_action_space)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=config.lr, eps=1e-5)
+    collector = RolloutCollector(envs, agent, seed=config.seed)
+    evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
+    threshold = solved_threshold(config.env_id)
+    result = Result(agent, config)
+    num_updates = math.ceil(config.total_steps / (config.num_envs * config.num_steps))
+    next_eval = config.eval_every
+
+    for update in range(num_updates):
+        # 1-2. A rollout, the critic's values and the advantages.
+        steps = min(config.num_steps, math.ceil((config.total_steps - result.env_steps) / config.num_envs))
+        ro = collector.collect(steps)
+        result.env_steps += min(ro.steps, config.total_steps - result.env_steps)
+        b = make_batch(agent, ro, config.gamma, config.gae_lambda, bootstrap_truncation=config.bootstrap_truncation)
+        adv = b.advantages
+        if config.normalize_advantages and len(b) > 1:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+
+        # 3. One gradient step on the actor-critic loss.
+        dist = agent.dist(b.obs)
+        pg_loss = reinforce_loss(agent.log_prob(dist, b.actions), adv) / len(b)
+        v_loss = value_loss(agent.value(b.obs), b.returns)
+        entropy = agent.entropy(dist).mean()
+        loss = pg_loss + config.vf_coef * v_loss - config.ent_coef * entropy
+        optimizer.zero_grad()
+        loss.backward()
+        if config.max_grad_norm is not None:
+            torch.nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
+        optimizer.step()
+        if agent.obs_norm is not None:
+            agent.obs_norm.update(ro.obs[:-1][ro.valid])
+        result.diagnostics.append({"env_steps": result.env_steps, "policy_loss": pg_loss.item(),
+                                   "value_loss": v_loss.item(), "entropy": entropy.item(),
+                                   "explained_variance": explained_variance(b.values.numpy(), b.returns.numpy())})
+        result.episode_returns, result.episode_steps = collector.episode_returns, collector.episode_end_steps
+
+        # 4. Evaluate by the protocol.
+        if result.env_steps >= next_eval or update == num_updates - 1:
+            next_eval += config.eval_every
+            ev = evaluator(agent.mode)
+            result.wall_s = time.perf_counter() - start
+            result.evaluations.append({"env_steps": result.env_steps, "wall_s": result.wall_s,
+                                       "mean": ev.mean, "std": ev.std})
+            result.solved = threshold is not None and ev.mean >= threshold
+        if callback is not None:
+            callback(result)
+        if result.solved and config.stop_when_solved:
+            break
+
+    envs.close()
+    evaluator.close()
+    result.wall_s = time.perf_counter() - start
+    return result

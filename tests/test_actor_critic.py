@@ -1,0 +1,168 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from rlcourse import a2c, checkpoints, ppo
+from rlcourse.errors import ConfigError, UnknownEnvError, UnsupportedSpaceError
+from rlcourse.nets import ActorCritic, ObsNormalizer
+from rlcourse.rollouts import RewardScaler, RolloutCollector, make_batch
+
+
+class Lean:
+    """A fixed agent for rollouts: push towards the falling side."""
+
+    def sample(self, obs, generator):
+        return (obs[:, 2] + obs[:, 3] > 0).astype(np.int64)
+
+
+def test_collector_handles_next_step_autoreset_and_truncation():
+    envs = gym.make_vec("CartPole-v1", num_envs=3, vectorization_mode="sync", max_episode_steps=10)
+    envs.reset(seed=0)
+    collector = RolloutCollector(envs, Lean(), seed=0)
+    ro = collector.collect(33)
+    assert ro.obs.shape == (34, 3, 4) and ro.rewards.shape == (33, 3)
+    # the lean policy never drops the pole within 10 steps: every episode is cut by the time limit
+    assert not ro.terminated.any()
+    assert ro.truncated[9].all() and ro.truncated[20].all() and ro.truncated[31].all()
+    # the step after each truncation is Gymnasium's autoreset: not a transition, reward 0
+    assert not ro.valid[10].any() and not ro.valid[21].any() and ro.valid[:10].all()
+    assert (ro.rewards[10] == 0).all()
+    # obs[t + 1] after the cut is the episode's final observation, not the next episode's first
+    assert not np.allclose(ro.obs[10], ro.obs[11])
+    assert collector.episode_returns == [10.0] * 9 and collector.episode_lengths == [10] * 9
+
+
+class ConstantCritic(torch.nn.Module):
+    """V(s) = 1 everywhere; a uniform policy over two actions."""
+
+    def value(self, obs):
+        return torch.ones(obs.shape[:-1])
+
+    def dist(self, obs):
+        return torch.distributions.Categorical(logits=torch.zeros(*obs.shape[:-1], 2))
+
+    def log_prob(self, dist, actions):
+        return dist.log_prob(actions)
+
+
+def test_make_batch_bootstraps_truncation_and_drops_reset_steps():
+    envs = gym.make_vec("CartPole-v1", num_envs=1, vectorization_mode="sync", max_episode_steps=3)
+    envs.reset(seed=0)
+    ro = RolloutCollector(envs, Lean(), seed=0).collect(4)  # 3 steps, a cut, then one reset step
+    b = make_batch(ConstantCritic(), ro, gamma=0.5, lam=1.0)
+    assert len(b) == 3  # the reset step is gone
+    # rewards 1, 1, 1 then the cut: bootstrapped, the returns are 1 + 0.5 * V(s_T) = 1.5 at the end
+    np.testing.assert_allclose(b.returns.numpy(), [1.875, 1.75, 1.5])
+    np.testing.assert_allclose(b.log_probs.numpy(), np.log(0.5) * np.ones(3), rtol=1e-6)
+    wrong = make_batch(ConstantCritic(), ro, gamma=0.5, lam=1.0, bootstrap_truncation=False)
+    np.testing.assert_allclose(wrong.returns.numpy(), [1.75, 1.5, 1.0])  # the cut treated as a death
+
+
+def test_reward_scaler_divides_by_the_std_of_discounted_returns():
+    envs = gym.make_vec("CartPole-v1", num_envs=2, vectorization_mode="sync")
+    envs.reset(seed=0)
+    ro = RolloutCollector(envs, Lean(), seed=0).collect(50)
+    ro.rewards *= 100.0
+    scaled = RewardScaler(2, gamma=0.9)(ro)
+    discounted = np.zeros((50, 2))
+    g = np.zeros(2)
+    for t in range(50):
+        g = 0.9 * g + ro.rewards[t]
+        discounted[t] = g
+    np.testing.assert_allclose(scaled, ro.rewards / discounted.std(), rtol=1e-3)
+
+
+def test_obs_normalizer_matches_numpy_statistics():
+    data = np.random.default_rng(0).normal(3.0, 2.0, size=(1000, 3))
+    norm = ObsNormalizer(3)
+    for chunk in np.array_split(data, 7):
+        norm.update(chunk)
+    np.testing.assert_allclose(norm.mean.numpy(), data.mean(0), rtol=1e-6)
+    np.testing.assert_allclose(norm.var.numpy(), data.var(0), rtol=1e-6)
+
+
+def test_gaussian_actor_critic_log_prob_and_sampling():
+    agent = ActorCritic(obs_dim=3, act_dim=2, log_std_init=-1.0)
+    obs = torch.randn(4, 3)
+    dist = agent.dist(obs)
+    actions = torch.randn(4, 2)
+    expected = torch.distributions.Normal(agent.actor(obs), np.exp(-1.0)).log_prob(actions).sum(-1)
+    torch.testing.assert_close(agent.log_prob(dist, actions), expected)
+    samples = agent.sample(np.zeros((20_000, 3), dtype=np.float32), torch.Generator().manual_seed(0))
+    assert samples.shape == (20_000, 2)
+    np.testing.assert_allclose(samples.std(0), np.exp(-1.0), rtol=0.03)
+
+
+def test_discrete_sampling_is_the_softmax():
+    agent = ActorCritic(obs_dim=1, n_actions=3, orthogonal_init=False)
+    with torch.no_grad():
+        for p in agent.actor.parameters():
+            p.zero_()
+        agent.actor[-1].bias.copy_(torch.log(torch.tensor([0.1, 0.3, 0.6])))
+    counts = np.bincount(agent.sample(np.zeros((30_000, 1), np.float32), torch.Generator().manual_seed(0)), minlength=3)
+    np.testing.assert_allclose(counts / counts.sum(), [0.1, 0.3, 0.6], atol=0.01)
+
+
+def test_ppo_solves_cartpole_on_a_fixed_seed():
+    result = ppo.train(ppo.Config(seed=2))
+    assert result.solved and result.env_steps <= 50_000
+    assert result.final_eval_mean >= 475
+    d = result.diagnostics[-1]
+    assert {"approx_kl", "clipfrac", "explained_variance", "entropy"} <= set(d)
+    assert np.mean([x["explained_variance"] for x in result.diagnostics[-5:]]) > 0
+
+
+def test_ppo_learns_pendulum_within_a_small_budget():
+    result = ppo.train(ppo.Config.for_env("Pendulum-v1", seed=0, total_steps=61_440, eval_every=10_240))
+    means = [e["mean"] for e in result.evaluations]
+    assert means[0] < -1000 and means[-1] > means[0] + 400, means
+
+
+def test_a2c_learns_cartpole():
+    result = a2c.train(a2c.Config(seed=1, total_steps=60_000))
+    assert result.solved, [e["mean"] for e in result.evaluations]
+    assert result.evaluations[0]["mean"] < 300
+
+
+def test_same_seed_same_numbers():
+    a = ppo.train(ppo.Config(seed=5, total_steps=4096, stop_when_solved=False))
+    b = ppo.train(ppo.Config(seed=5, total_steps=4096, stop_when_solved=False))
+    assert a.episode_returns == b.episode_returns and a.diagnostics == b.diagnostics
+
+
+def test_actor_critic_checkpoint_round_trip(tmp_path):
+    agent = ActorCritic(obs_dim=3, act_dim=1, normalize_obs=True)
+    agent.obs_norm.update(np.random.default_rng(0).normal(size=(50, 3)))
+    path = checkpoints.save(tmp_path / "ac.pt", agent, algo="ppo", env_id="Pendulum-v1")
+    loaded, _ = checkpoints.load_policy(path, env_id="Pendulum-v1")
+    obs = np.random.default_rng(1).normal(size=(6, 3)).astype(np.float32)
+    np.testing.assert_allclose(loaded.mode(obs), agent.mode(obs))
+    torch.testing.assert_close(loaded.obs_norm.mean, agent.obs_norm.mean)
+
+
+gym.register(id="rlcourse-test/DictObs-v0", entry_point="gymnasium.envs.classic_control.cartpole:CartPoleEnv")
+
+
+@pytest.mark.parametrize("module", [ppo, a2c])
+def test_bad_input(module, monkeypatch):
+    with pytest.raises(UnknownEnvError, match="did you mean 'Pendulum-v1'"):
+        module.Config(env_id="Pendulum-v0")
+    with pytest.raises(ConfigError, match=r"gae_lambda must be in \[0, 1\], got 1.5"):
+        module.Config(gae_lambda=1.5)
+    with pytest.raises(ConfigError, match="the learning rate must be positive"):
+        module.Config(lr=0)
+    with pytest.raises(ConfigError, match="gamma must be in"):
+        module.Config(gamma=2)
+    dict_env = lambda *a, **k: gym.wrappers.TransformObservation(  # noqa: E731
+        gym.make("CartPole-v1"), lambda o: {"x": o}, gym.spaces.Dict({"x": gym.make("CartPole-v1").observation_space}))
+    monkeypatch.setattr("rlcourse.%s.make_env" % module.__name__.split(".")[-1], dict_env)
+    with pytest.raises(UnsupportedSpaceError, match="flat Box observation space .* has Dict"):
+        module.Config(env_id="rlcourse-test/DictObs-v0")
+
+
+def test_ppo_specific_bad_input():
+    with pytest.raises(ConfigError, match="the clip epsilon must be positive, got 0"):
+        ppo.Config(clip_eps=0)
+    with pytest.raises(ConfigError, match="minibatch_size 512 is larger than a rollout"):
+        ppo.Config(minibatch_size=512)
