@@ -6,6 +6,10 @@ parts:
     chapters:
       - file: book/concepts
       - file: book/reinforce
+  - caption: Policy gradients with a critic
+    chapters:
+      - file: book/actor_critic
+      - file: book/ppo
   - caption: Reference
     chapters:
       - file: book/references

@@ -138,7 +138,12 @@ class NumpyActor:
     True
     """
 
-    def __init__(self, net: nn.Sequential):
+    def __init__(self, net: nn.Sequential, obs_norm: ObsNormalizer | None = None, continuous: bool = False):
+        self.continuous = continuous
+        self.norm = None
+        if obs_norm is not None:
+            std = np.sqrt(obs_norm.var.numpy() + obs_norm.eps)
+            self.norm = (obs_norm.mean.numpy().astype(np.float32), std.astype(np.float32), obs_norm.clip)
         self.layers: list = []
         for module in net:
             if isinstance(module, nn.Linear):
@@ -151,6 +156,9 @@ class NumpyActor:
     def logits(self, obs: np.ndarray) -> np.ndarray:
         r""":math:`f_\phi(s)` for one observation ``(obs_dim,)`` or a batch ``(B, obs_dim)``."""
         x = np.asarray(obs, dtype=np.float32)
+        if self.norm is not None:
+            mean, std, clip = self.norm
+            x = np.clip((x - mean) / std, -clip, clip)
         for layer in self.layers:
             x = x @ layer[0] + layer[1] if isinstance(layer, tuple) else layer(x)
         return x
@@ -162,8 +170,9 @@ class NumpyActor:
         return min(int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right")), len(cdf) - 1)
 
     def mode(self, obs: np.ndarray) -> np.ndarray:
-        """The most probable action: an int for one observation, ``(B,)`` ints for a batch."""
-        return self.logits(obs).argmax(-1)
+        """The most probable action (the mean, for a Gaussian actor), for one observation or a batch."""
+        out = self.logits(obs)
+        return out if self.continuous else out.argmax(-1)
 
 
 class ObsNormalizer(nn.Module):
@@ -300,6 +309,10 @@ class ActorCritic(nn.Module):
             return (out + self.log_std.exp() * noise).numpy()
         gumbel = -torch.log(-torch.log(torch.rand(out.shape, generator=generator).clamp_min(1e-12)))
         return (out + gumbel).argmax(-1).numpy()  # the Gumbel-max trick: a draw from softmax(out)
+
+    def numpy_actor(self) -> NumpyActor:
+        """A NumPy snapshot of the actor (with the observation normalization) for fast evaluation."""
+        return NumpyActor(self.actor, self.obs_norm, continuous=self.continuous)
 
     @torch.no_grad()
     def mode(self, obs: np.ndarray) -> np.ndarray:

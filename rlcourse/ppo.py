@@ -205,7 +205,7 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
     start = time.perf_counter()
     envs = make_vec_env(config.env_id, config.num_envs, seed=config.seed)
     agent = make_agent(config, envs.single_observation_space, envs.single_action_space)
-    optimizer = torch.optim.Adam(agent.parameters(), lr=config.lr, eps=1e-5)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=config.lr, eps=1e-5, foreach=True)
     collector = RolloutCollector(envs, agent, seed=config.seed)
     scaler = RewardScaler(config.num_envs, config.gamma) if config.normalize_rewards else None
     evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
@@ -261,7 +261,7 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
         # 4. Evaluate the policy's mode by the protocol.
         if result.env_steps >= next_eval or update == num_updates - 1:
             next_eval += config.eval_every
-            ev = evaluator(agent.mode)
+            ev = evaluator(agent.numpy_actor().mode)
             result.wall_s = time.perf_counter() - start
             result.evaluations.append({"env_steps": result.env_steps, "wall_s": result.wall_s,
                                        "mean": ev.mean, "std": ev.std})

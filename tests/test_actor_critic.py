@@ -166,3 +166,11 @@ def test_ppo_specific_bad_input():
         ppo.Config(clip_eps=0)
     with pytest.raises(ConfigError, match="minibatch_size 512 is larger than a rollout"):
         ppo.Config(minibatch_size=512)
+
+
+@pytest.mark.parametrize("kwargs", [{"n_actions": 3}, {"act_dim": 2}])
+def test_numpy_snapshot_of_an_actor_critic_acts_like_the_network(kwargs):
+    agent = ActorCritic(obs_dim=4, normalize_obs=True, **kwargs)
+    agent.obs_norm.update(np.random.default_rng(0).normal(5.0, 3.0, size=(100, 4)))
+    obs = np.random.default_rng(1).normal(5.0, 3.0, size=(32, 4)).astype(np.float32)
+    np.testing.assert_allclose(agent.numpy_actor().mode(obs), agent.mode(obs), atol=1e-5)
