@@ -135,7 +135,7 @@ class Config:
 #: Hyperparameters tuned here for envs other than CartPole-v1 (whose are the defaults).
 PRESETS = {
     "Pendulum-v1": dict(total_steps=200_000, num_envs=8, num_steps=256, gamma=0.9, gae_lambda=0.95, epochs=10,
-                        minibatch_size=256, lr=1e-3, normalize_obs=True, normalize_rewards=True, eval_every=10_240),
+                        minibatch_size=256, lr=1e-3, normalize_rewards=True, eval_every=10_240),
 }
 
 
