@@ -95,6 +95,37 @@ def run_sb3(env_id: str, seed: int) -> dict:
     return {"solved": state["solved"], "env_steps": state["steps"], "wall_s": state["wall"], "final": state["final"]}
 
 
+def where_the_time_goes(env_id: str, seed: int = 2) -> str:
+    """Profile one rlcourse run and split its wall time into the parts of the loop."""
+    import cProfile
+    import pstats
+
+    import torch._dynamo  # noqa: F401  (the optimizer's first use imports it: a one-off cost, kept out)
+
+    s = SETTINGS[env_id]
+    profile = cProfile.Profile()
+    profile.enable()
+    result = ppo.train(ppo.Config.for_env(env_id, seed=seed, total_steps=s["budget"], eval_every=s["eval_every"],
+                                          stop_when_solved=False))
+    profile.disable()
+    stats = pstats.Stats(profile).stats  # (file, line, function) -> (calls, ..., tottime, cumtime, callers)
+    parts = {"rollouts: stepping the envs and sampling actions": ("rollouts.py", "collect"),
+             "advantages: critic and old log-probs on the rollout, GAE": ("rollouts.py", "make_batch"),
+             "evaluations by the protocol": ("evaluation.py", "__call__"),
+             "backward passes": ("_tensor.py", "backward"),
+             "Adam steps": ("optimizer.py", "wrapper"),
+             "gradient-norm clipping": ("clip_grad.py", "_clip_grads_with_norm_"),
+             "  ...and computing its norm": ("clip_grad.py", "_get_total_norm")}
+    rows = []
+    for label, (file, function) in parts.items():
+        seconds = sum(v[3] for k, v in stats.items() if k[0].endswith(file) and k[2] == function)
+        rows.append([label, f"{seconds:.2f}", f"{seconds / result.wall_s:.0%}"])
+    rows.append(["the whole run (under the profiler)", f"{result.wall_s:.2f}", "100%"])
+    return (f"Where the time goes: one rlcourse run on {env_id} (seed {seed}, the full {s['budget']:,} steps, "
+            f"profiled; the rest is the forward passes and losses of the minibatch updates):\n\n"
+            + markdown_table(["part", "seconds", "share"], rows) + "\n")
+
+
 def bench(env_id: str, seeds: int) -> str:
     runs = {"rlcourse": [], "sb3": []}
     for seed in range(seeds):
@@ -122,7 +153,8 @@ def bench(env_id: str, seeds: int) -> str:
 Median wall time to solve, rlcourse / SB3: **{medians['rlcourse'] / medians['sb3']:.2f}**.
 
 {per_seed}
-"""
+
+{where_the_time_goes(env_id)}"""
 
 
 def main() -> None:

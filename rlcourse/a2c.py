@@ -33,12 +33,12 @@ from dataclasses import dataclass
 
 import torch
 
-from rlcourse.envs import check_env_id, flat_observations, make_env, make_vec_env
-from rlcourse.errors import ConfigError
+from rlcourse.checks import check_env_spaces, check_learning_rate, check_positive, check_unit_interval
+from rlcourse.envs import make_vec_env
 from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
 from rlcourse.losses import reinforce_loss, value_loss
 from rlcourse.nets import check_hidden
-from rlcourse.ppo import Result, _action_kind, explained_variance, make_agent
+from rlcourse.ppo import Result, explained_variance, make_agent
 from rlcourse.returns import check_gamma
 from rlcourse.rollouts import RolloutCollector, make_batch
 
@@ -93,20 +93,10 @@ class Config:
     def __post_init__(self):
         self.gamma = check_gamma(self.gamma)
         self.hidden = check_hidden(self.hidden)
-        if not 0.0 <= self.gae_lambda <= 1.0:
-            raise ConfigError(f"gae_lambda must be in [0, 1], got {self.gae_lambda}")
-        if not self.lr > 0:
-            raise ConfigError(f"the learning rate must be positive, got {self.lr}")
-        for name in ("total_steps", "num_envs", "num_steps", "eval_every", "eval_episodes"):
-            if int(getattr(self, name)) < 1:
-                raise ConfigError(f"{name} must be a positive integer, got {getattr(self, name)}")
-        check_env_id(self.env_id)
-        env = make_env(self.env_id)
-        try:
-            flat_observations(env.observation_space, self.env_id, "A2C")
-            _action_kind(env.action_space, self.env_id, "A2C")
-        finally:
-            env.close()
+        self.gae_lambda = check_unit_interval("gae_lambda", self.gae_lambda)
+        self.lr = check_learning_rate(self.lr)
+        check_positive(self, ("total_steps", "num_envs", "num_steps", "eval_every", "eval_episodes"))
+        check_env_spaces(self.env_id, "A2C", discrete_only=False)
 
 
 def train(config: Config, callback: Callable[[Result], None] | None = None) -> Result:

@@ -37,8 +37,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from rlcourse.envs import check_env_id, flat_observations, make_env, make_vec_env
-from rlcourse.errors import ConfigError, UnsupportedSpaceError
+from rlcourse.checks import action_kind, check_env_spaces, check_learning_rate, check_positive, check_unit_interval
+from rlcourse.envs import flat_observations, make_vec_env
+from rlcourse.errors import ConfigError
 from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
 from rlcourse.losses import ppo_clip_loss, value_loss
 from rlcourse.nets import ActorCritic, check_hidden
@@ -111,25 +112,16 @@ class Config:
     def __post_init__(self):
         self.gamma = check_gamma(self.gamma)
         self.hidden = check_hidden(self.hidden)
-        if not 0.0 <= self.gae_lambda <= 1.0:
-            raise ConfigError(f"gae_lambda must be in [0, 1], got {self.gae_lambda}")
-        if not self.lr > 0:
-            raise ConfigError(f"the learning rate must be positive, got {self.lr}")
+        self.gae_lambda = check_unit_interval("gae_lambda", self.gae_lambda)
+        self.lr = check_learning_rate(self.lr)
         if not self.clip_eps > 0:
             raise ConfigError(f"the clip epsilon must be positive, got {self.clip_eps}")
-        for name in ("total_steps", "num_envs", "num_steps", "epochs", "minibatch_size", "eval_every", "eval_episodes"):
-            if int(getattr(self, name)) < 1:
-                raise ConfigError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        check_positive(self, ("total_steps", "num_envs", "num_steps", "epochs", "minibatch_size", "eval_every",
+                              "eval_episodes"))
         if self.minibatch_size > self.num_envs * self.num_steps:
             raise ConfigError(f"minibatch_size {self.minibatch_size} is larger than a rollout "
                               f"(num_envs * num_steps = {self.num_envs * self.num_steps}); lower it or collect more")
-        check_env_id(self.env_id)
-        env = make_env(self.env_id)
-        try:
-            flat_observations(env.observation_space, self.env_id, "PPO")
-            _action_kind(env.action_space, self.env_id, "PPO")
-        finally:
-            env.close()
+        check_env_spaces(self.env_id, "PPO", discrete_only=False)
 
 
 #: Hyperparameters tuned here for envs other than CartPole-v1 (whose are the defaults).
@@ -139,20 +131,12 @@ PRESETS = {
 }
 
 
-def _action_kind(space: gym.Space, env_id: str, algo: str) -> dict:
-    if isinstance(space, gym.spaces.Discrete) and int(space.start) == 0:
-        return {"n_actions": int(space.n)}
-    if isinstance(space, gym.spaces.Box) and len(space.shape) == 1:
-        return {"act_dim": int(space.shape[0])}
-    raise UnsupportedSpaceError(f"{algo} here needs a Discrete or a flat Box action space, but {env_id} has {space}")
-
-
 def make_agent(config, obs_space: gym.Space, action_space: gym.Space) -> ActorCritic:
     """The actor-critic a config asks for, initialized from ``config.seed`` without touching the global RNG."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(config.seed)
         return ActorCritic(flat_observations(obs_space, config.env_id, "PPO"),
-                           **_action_kind(action_space, config.env_id, "PPO"), hidden=config.hidden,
+                           **action_kind(action_space, config.env_id, "PPO"), hidden=config.hidden,
                            orthogonal_init=config.orthogonal_init, normalize_obs=config.normalize_obs,
                            log_std_init=config.log_std_init)
 

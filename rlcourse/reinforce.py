@@ -30,8 +30,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
+from rlcourse.checks import check_env_spaces, check_learning_rate, check_positive
 from rlcourse.envs import discrete_actions, flat_observations, make_env
-from rlcourse.errors import ConfigError
 from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
 from rlcourse.losses import reinforce_loss
 from rlcourse.nets import CategoricalPolicy, check_hidden
@@ -68,17 +68,9 @@ class Config:
     def __post_init__(self):
         self.gamma = check_gamma(self.gamma)
         self.hidden = check_hidden(self.hidden)
-        if not self.lr > 0:
-            raise ConfigError(f"the learning rate must be positive, got {self.lr}")
-        for name in ("max_episodes", "eval_every", "eval_episodes"):
-            if int(getattr(self, name)) < 1:
-                raise ConfigError(f"{name} must be a positive integer, got {getattr(self, name)}")
-        env = make_env(self.env_id)  # an unknown id or an unsupported space fails here, not mid-run
-        try:
-            flat_observations(env.observation_space, self.env_id, "REINFORCE")
-            discrete_actions(env.action_space, self.env_id, "REINFORCE")
-        finally:
-            env.close()
+        self.lr = check_learning_rate(self.lr)
+        check_positive(self, ("max_episodes", "eval_every", "eval_episodes"))
+        check_env_spaces(self.env_id, "REINFORCE", discrete_only=True)  # fails here, not mid-run
 
 
 @dataclass

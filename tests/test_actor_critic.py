@@ -156,7 +156,7 @@ def test_bad_input(module, monkeypatch):
         module.Config(gamma=2)
     dict_env = lambda *a, **k: gym.wrappers.TransformObservation(  # noqa: E731
         gym.make("CartPole-v1"), lambda o: {"x": o}, gym.spaces.Dict({"x": gym.make("CartPole-v1").observation_space}))
-    monkeypatch.setattr("rlcourse.%s.make_env" % module.__name__.split(".")[-1], dict_env)
+    monkeypatch.setattr("rlcourse.checks.make_env", dict_env)
     with pytest.raises(UnsupportedSpaceError, match="flat Box observation space .* has Dict"):
         module.Config(env_id="rlcourse-test/DictObs-v0")
 

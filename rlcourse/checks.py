@@ -1,0 +1,58 @@
+"""Validation shared by the algorithms' ``Config`` dataclasses.
+
+Each check raises :class:`rlcourse.errors.ConfigError` (or, for the env, the
+errors of :mod:`rlcourse.envs`) with a message that names the bad value, so a
+config fails when it is made rather than minutes into a run.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from rlcourse.envs import check_env_id, discrete_actions, flat_observations, make_env
+from rlcourse.errors import ConfigError, UnsupportedSpaceError
+
+__all__ = ["check_positive", "check_unit_interval", "check_learning_rate", "action_kind", "check_env_spaces"]
+
+
+def check_positive(config, names: tuple[str, ...]) -> None:
+    """Every named field of ``config`` must be a positive integer."""
+    for name in names:
+        if int(getattr(config, name)) < 1:
+            raise ConfigError(f"{name} must be a positive integer, got {getattr(config, name)}")
+
+
+def check_unit_interval(name: str, value: float) -> float:
+    """``value`` must lie in [0, 1]."""
+    if not 0.0 <= float(value) <= 1.0:
+        raise ConfigError(f"{name} must be in [0, 1], got {value}")
+    return float(value)
+
+
+def check_learning_rate(lr: float) -> float:
+    if not lr > 0:
+        raise ConfigError(f"the learning rate must be positive, got {lr}")
+    return float(lr)
+
+
+def action_kind(space: gym.Space, env_id: str, algo: str) -> dict:
+    """``{"n_actions": n}`` for a Discrete space, ``{"act_dim": d}`` for a flat Box, else a clear refusal."""
+    if isinstance(space, gym.spaces.Discrete) and int(space.start) == 0:
+        return {"n_actions": int(space.n)}
+    if isinstance(space, gym.spaces.Box) and len(space.shape) == 1:
+        return {"act_dim": int(space.shape[0])}
+    raise UnsupportedSpaceError(f"{algo} here needs a Discrete or a flat Box action space, but {env_id} has {space}")
+
+
+def check_env_spaces(env_id: str, algo: str, discrete_only: bool) -> None:
+    """The env must exist, observe a flat vector, and act in a space the algorithm supports."""
+    check_env_id(env_id)
+    env = make_env(env_id)
+    try:
+        flat_observations(env.observation_space, env_id, algo)
+        if discrete_only:
+            discrete_actions(env.action_space, env_id, algo)
+        else:
+            action_kind(env.action_space, env_id, algo)
+    finally:
+        env.close()
