@@ -26,3 +26,7 @@ class UnsupportedSpaceError(RLCourseError, TypeError):
 
 class CheckpointError(RLCourseError):
     """A checkpoint that is missing, unreadable, or does not match the request."""
+
+
+class IllegalMoveError(RLCourseError, ValueError):
+    """A move that the rules do not allow in the current position."""
