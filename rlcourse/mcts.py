@@ -1,0 +1,174 @@
+r"""Monte Carlo tree search, with random playouts (UCT) or with priors from a network (PUCT).
+
+Each simulation runs four phases:
+
+1. **selection**: from the root, repeatedly pick the child maximizing
+   :math:`Q(s, a) + U(s, a)` until reaching a node not yet expanded;
+   UCT uses :math:`U = c \sqrt{\ln N(s) / N(s, a)}` (unvisited children first),
+   PUCT uses :math:`U = c\, P(s, a) \sqrt{N(s)} / (1 + N(s, a))`: the bonus favours
+   a high prior and few visits at first, and gives way to the action value;
+2. **expansion**: create the leaf's children (with the evaluator's priors);
+3. **evaluation**: the leaf's value to its player to move, from the evaluator
+   (a random playout, a network, or a mix);
+4. **backup**: add the value to every node on the path, flipping its sign at each
+   level, since the players alternate.
+
+A node's statistics are from the point of view of the player who chose the move
+*into* it, so a parent simply maximizes over its children. The final move is
+the most visited child: visit counts average over many simulations, while the
+highest value can belong to a child seen only a few times.
+
+>>> import numpy as np
+>>> from rlcourse.games import TicTacToe
+>>> game = TicTacToe()
+>>> s = game.initial_state()
+>>> for a in (0, 3, 1, 4):  # X has 0 and 1, O has 3 and 4: X to move wins at 2
+...     s = game.next_state(s, a)
+>>> counts = MCTS(game, RandomPlayouts(game), n_simulations=200, rng=np.random.default_rng(0)).search(s)
+>>> int(counts.argmax()), int(counts.sum())
+(2, 200)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from rlcourse.games.base import Game, State
+
+__all__ = ["Node", "MCTS", "RandomPlayouts", "terminal_value", "MCTSPlayer"]
+
+
+def terminal_value(state: State) -> float:
+    """Value of a finished game to the player to move there: 0 for a draw, -1 otherwise (the opponent just won)."""
+    return 0.0 if state.winner == 0 else -1.0
+
+
+class Node:
+    """One position in the tree; ``visits`` and ``value_sum`` are from the view of the player who moved into it."""
+
+    __slots__ = ("state", "prior", "visits", "value_sum", "children")
+
+    def __init__(self, state: State, prior: float = 1.0):
+        self.state, self.prior = state, prior
+        self.visits, self.value_sum = 0, 0.0
+        self.children: dict[int, Node] | None = None  # None until expanded
+
+    @property
+    def q(self) -> float:
+        return self.value_sum / self.visits if self.visits else 0.0
+
+
+class RandomPlayouts:
+    """The pure-MCTS evaluator: uniform priors over legal moves, value of one random playout to the leaf's mover."""
+
+    def __init__(self, game: Game):
+        self.game = game
+
+    def __call__(self, state: State, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        legal = self.game.legal_mask(state)
+        priors = legal / legal.sum()
+        s = state
+        while s.winner is None:
+            s = self.game.next_state(s, int(rng.choice(np.flatnonzero(self.game.legal_mask(s)))))
+        value = 0.0 if s.winner == 0 else (1.0 if s.winner == state.player else -1.0)
+        return priors, value
+
+
+class MCTS:
+    """Tree search from a root position.
+
+    Args:
+        game: the rules.
+        evaluator: ``(state, rng) -> (priors (n_actions,), value to the mover)`` for non-terminal leaves.
+        n_simulations: simulations per search.
+        c: exploration constant (UCT's :math:`c`, PUCT's :math:`c_\text{puct}`).
+        rule: ``"uct"`` or ``"puct"``.
+        dirichlet_alpha: if set, mix :math:`\text{Dir}(\alpha)` noise into the root priors with weight
+            ``noise_weight`` (AlphaZero's exploration in self-play).
+        rng: the random generator (playouts, noise, tie-breaking).
+    """
+
+    def __init__(self, game: Game, evaluator: Callable, n_simulations: int = 200, c: float = 1.4,
+                 rule: str = "uct", dirichlet_alpha: float | None = None, noise_weight: float = 0.25,
+                 rng: np.random.Generator | None = None):
+        if n_simulations < 1:
+            raise ValueError(f"n_simulations must be at least 1, got {n_simulations}")
+        if rule not in ("uct", "puct"):
+            raise ValueError(f"rule must be 'uct' or 'puct', got {rule!r}")
+        self.game, self.evaluator, self.n_simulations, self.c, self.rule = game, evaluator, n_simulations, c, rule
+        self.dirichlet_alpha, self.noise_weight = dirichlet_alpha, noise_weight
+        self.rng = rng if rng is not None else np.random.default_rng()
+        self.root: Node | None = None
+
+    def _expand(self, node: Node, priors: np.ndarray) -> None:
+        node.children = {int(a): Node(self.game.next_state(node.state, int(a)), float(priors[a]))
+                         for a in self.game.legal_actions(node.state)}
+
+    def _score(self, parent: Node, child: Node) -> float:
+        if self.rule == "uct":
+            if child.visits == 0:
+                return math.inf
+            return child.q + self.c * math.sqrt(math.log(parent.visits) / child.visits)
+        return child.q + self.c * child.prior * math.sqrt(parent.visits) / (1 + child.visits)
+
+    def _select_child(self, node: Node) -> Node:
+        best, best_score = [], -math.inf
+        for child in node.children.values():
+            score = self._score(node, child)
+            if score > best_score:
+                best, best_score = [child], score
+            elif score == best_score:
+                best.append(child)
+        return best[0] if len(best) == 1 else best[self.rng.integers(len(best))]
+
+    def search(self, state: State) -> np.ndarray:
+        """Run the simulations from ``state``; return the root's visit counts, ``(n_actions,)``."""
+        if state.winner is not None:
+            raise ValueError("cannot search from a finished game")
+        root = self.root = Node(state)
+        priors, _ = self.evaluator(state, self.rng)
+        if self.dirichlet_alpha is not None:
+            legal = self.game.legal_actions(state)
+            noise = np.zeros_like(priors)
+            noise[legal] = self.rng.dirichlet([self.dirichlet_alpha] * len(legal))
+            priors = (1 - self.noise_weight) * priors + self.noise_weight * noise
+        self._expand(root, priors)
+        root.visits = 1
+        for _ in range(self.n_simulations):
+            # 1. Selection: walk down to a leaf (no recursion; the path is kept for the backup).
+            node, path = root, [root]
+            while node.children:
+                node = self._select_child(node)
+                path.append(node)
+            # 2-3. Expansion and evaluation of the leaf, valued for its player to move.
+            if node.state.winner is not None:
+                value = terminal_value(node.state)
+            else:
+                priors, value = self.evaluator(node.state, self.rng)
+                self._expand(node, priors)
+            # 4. Backup: the leaf's statistics are for the player who moved into it, the opponent of its mover.
+            for n in reversed(path):
+                n.visits += 1
+                value = -value
+                n.value_sum += value
+        counts = np.zeros(self.game.n_actions)
+        for a, child in root.children.items():
+            counts[a] = child.visits
+        return counts
+
+
+class MCTSPlayer:
+    """Plays the most visited move of an MCTS search (pure UCT with random playouts unless told otherwise)."""
+
+    def __init__(self, n_simulations: int, evaluator: Callable | None = None, rule: str = "uct", c: float = 1.4):
+        self.n_simulations, self.evaluator, self.rule, self.c = n_simulations, evaluator, rule, c
+        self.name = f"mcts:{n_simulations}"
+
+    def act(self, game: Game, state: State, rng: np.random.Generator) -> int:
+        evaluator = self.evaluator if self.evaluator is not None else RandomPlayouts(game)
+        counts = MCTS(game, evaluator, self.n_simulations, self.c, self.rule, rng=rng).search(state)
+        best = np.flatnonzero(counts == counts.max())
+        return int(rng.choice(best))
