@@ -12,7 +12,7 @@ config and the package version. It is
   but plain data: loading a checkpoint never runs code from the file.
 
 >>> import tempfile, pathlib
->>> from rlcourse.nets import ActorCritic, CategoricalPolicy
+>>> from rlcourse.nets import ActorCritic, CategoricalPolicy, PolicyValueNet
 >>> path = pathlib.Path(tempfile.mkdtemp()) / "policy.pt"
 >>> _ = save(path, CategoricalPolicy(4, 2), algo="reinforce", env_id="CartPole-v1")
 >>> policy, meta = load_policy(path, env_id="CartPole-v1")
@@ -30,13 +30,14 @@ import torch
 
 from rlcourse import __version__
 from rlcourse.errors import CheckpointError
-from rlcourse.nets import ActorCritic, CategoricalPolicy
+from rlcourse.nets import ActorCritic, CategoricalPolicy, PolicyValueNet
 
 __all__ = ["FORMAT", "save", "load", "load_policy"]
 
 FORMAT = "rlcourse-checkpoint"
 FORMAT_VERSION = 1
-POLICY_CLASSES = {"CategoricalPolicy": CategoricalPolicy, "ActorCritic": ActorCritic}
+POLICY_CLASSES = {"CategoricalPolicy": CategoricalPolicy, "ActorCritic": ActorCritic,
+                  "PolicyValueNet": PolicyValueNet}
 
 
 def save(path, policy: torch.nn.Module, *, algo: str, env_id: str, config: dict | None = None,
@@ -72,7 +73,8 @@ def load(path, env_id: str | None = None) -> dict:
     """Read a checkpoint's contents, refusing anything that is not one of ours.
 
     Raises :class:`CheckpointError` if the file is missing, is not an rlcourse
-    checkpoint, or (when ``env_id`` is given) was trained on another env.
+    checkpoint, or (when ``env_id`` is given) was trained on another env. For a
+    game-playing network, ``env_id`` is the game's name (``tictactoe``, ``connect4``).
     """
     path = pathlib.Path(path)
     if not path.is_file():

@@ -101,6 +101,36 @@ def _parser() -> argparse.ArgumentParser:
         ac.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
         ac.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
+    az = algos.add_parser("alphazero", help="AlphaZero-style self-play for a board game")
+    az.add_argument("--game", choices=["tictactoe", "connect4"], default="tictactoe", help="the game (default: %(default)s)")
+    az.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    az.add_argument("--budget", type=_positive_int, default=None, metavar="ITERATIONS",
+                    help="self-play iterations (default: the game's preset)")
+    az.add_argument("--simulations", type=_positive_int, default=None, help="MCTS simulations per self-play move")
+    az.add_argument("--workers", type=_positive_int, default=None, help="self-play worker processes")
+    az.add_argument("--eval-games", type=_positive_int, default=100,
+                    help="final evaluation games against minimax (tic-tac-toe) or alphabeta:4 (default: %(default)s)")
+    az.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/alphazero-GAME-seedSEED)")
+    az.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
+    az.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+    ar = commands.add_parser("arena", help="play two players against each other")
+    ar.add_argument("--game", choices=["tictactoe", "connect4"], required=True, help="the game")
+    ar.add_argument("player_a", help="random, minimax, alphabeta:DEPTH, mcts:SIMS, alphazero, or a checkpoint path")
+    ar.add_argument("player_b", help="the opponent, in the same form")
+    ar.add_argument("--games", type=_positive_int, default=100, help="games, A first in half of them (default: %(default)s)")
+    ar.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    ar.add_argument("--simulations", type=_positive_int, default=128,
+                    help="MCTS simulations per move of a network player (default: %(default)s)")
+    ar.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
+
+    pl = commands.add_parser("play", help="play against the trained agent in the terminal")
+    pl.add_argument("game", choices=["tictactoe", "connect4"], help="the game")
+    pl.add_argument("--opponent", default="alphazero", help="who you play (default: the shipped agent)")
+    pl.add_argument("--second", action="store_true", help="let the agent move first")
+    pl.add_argument("--simulations", type=_positive_int, default=128, help="the agent's simulations per move")
+    pl.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+
     ev = commands.add_parser("evaluate", help="evaluate a saved policy by the protocol")
     ev.add_argument("checkpoint", type=pathlib.Path, help="a policy.pt written by 'rlcourse train'")
     ev.add_argument("--episodes", type=_positive_int, default=100, help="evaluation episodes (default: %(default)s)")
@@ -112,6 +142,13 @@ def _parser() -> argparse.ArgumentParser:
 
 def _config(args):
     """The algorithm's module and the config the flags ask for."""
+    if args.algo == "alphazero":
+        from rlcourse import alphazero
+
+        given = {k: v for k, v in {"iterations": args.budget, "simulations": args.simulations,
+                                   "workers": args.workers}.items() if v is not None}
+        return alphazero, alphazero.Config(game=args.game, seed=args.seed,
+                                           **{**alphazero.PRESETS.get(args.game, {}), **given})
     if args.algo == "reinforce":
         from rlcourse import reinforce
 
@@ -127,6 +164,125 @@ def _config(args):
     if args.algo == "ppo":
         return ppo, ppo.Config.for_env(args.env, seed=args.seed, stop_when_solved=not args.no_stop, **given)
     return a2c, a2c.Config(env_id=args.env, seed=args.seed, stop_when_solved=not args.no_stop, **given)
+
+
+def _train_alphazero(args) -> dict:
+    import torch
+    from tqdm.auto import tqdm
+
+    from rlcourse import alphazero
+    from rlcourse.arena import arena, make_player
+    from rlcourse.checkpoints import save
+    from rlcourse.games import make_game
+
+    module, config = _config(args)
+    torch.set_num_threads(1)
+    out = args.out or pathlib.Path("runs") / f"alphazero-{args.game}-seed{args.seed}"
+    bar = tqdm(total=config.iterations, unit="it", desc=f"alphazero {args.game}", disable=args.no_progress,
+               file=sys.stderr)
+
+    def progress(result):
+        bar.update(1)
+        last = result.iterations[-1]
+        bar.set_postfix(games=result.games_played, gate=f"{last['gate_score']:.2f}", refresh=False)
+
+    try:
+        result = alphazero.train(config, callback=progress)
+    finally:
+        bar.close()
+    game = make_game(args.game)
+    opponent = "minimax" if args.game == "tictactoe" else "alphabeta:4"
+    final = arena(game, alphazero.AlphaZeroPlayer(result.net, 128), make_player(opponent, game),
+                  games=args.eval_games, seed=args.seed + 1)
+    summary = {**result.summary(), "final_eval": {"opponent": opponent, **final.as_dict()}}
+    save(out / "policy.pt", result.net, algo="alphazero", env_id=args.game,
+         config={k: (list(v) if isinstance(v, tuple) else v) for k, v in summary["config"].items()},
+         extra={"games_played": result.games_played, "wall_s": result.wall_s, "final_eval": final.as_dict()})
+    with open(out / "iterations.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(result.iterations[0]))
+        writer.writeheader()
+        writer.writerows(result.iterations)
+    summary["out"] = str(out)
+    if not args.json:
+        print(f"{result.games_played} self-play games in {result.wall_s:.1f} s; against {opponent}: "
+              f"{final.wins} wins, {final.draws} draws, {final.losses} losses; wrote {out}/")
+    return summary
+
+
+def _network_player(spec: str, game, simulations: int):
+    """A player by name, or the network in a checkpoint (``alphazero`` is the agent shipped with the package)."""
+    from rlcourse.alphazero import AlphaZeroPlayer
+    from rlcourse.arena import make_player
+    from rlcourse.checkpoints import load_policy
+
+    if spec == "alphazero" or spec.endswith(".pt"):
+        path = shipped_agent(game.name) if spec == "alphazero" else spec
+        net, _ = load_policy(path, env_id=game.name)
+        return AlphaZeroPlayer(net, simulations, name=spec)
+    return make_player(spec, game)
+
+
+def shipped_agent(game_name: str) -> pathlib.Path:
+    """The checkpoint of the agent shipped in the package for ``game_name``."""
+    from rlcourse.errors import CheckpointError
+
+    path = pathlib.Path(__file__).parent / "agents" / f"alphazero-{game_name}.pt"
+    if not path.is_file():
+        raise CheckpointError(f"no shipped agent for {game_name} in this rlcourse; train one with "
+                              f"'rlcourse train alphazero --game {game_name}' and pass its policy.pt")
+    return path
+
+
+def _arena(args) -> dict:
+    import torch
+
+    from rlcourse.arena import arena
+    from rlcourse.games import make_game
+
+    torch.set_num_threads(1)
+    game = make_game(args.game)
+    a, b = _network_player(args.player_a, game, args.simulations), _network_player(args.player_b, game, args.simulations)
+    result = arena(game, a, b, games=args.games, seed=args.seed)
+    if not args.json:
+        print(f"{args.player_a} against {args.player_b} at {args.game}, {result.games} games: "
+              f"{result.wins} wins, {result.draws} draws, {result.losses} losses")
+    return {"game": args.game, "player_a": args.player_a, "player_b": args.player_b, **result.as_dict()}
+
+
+def _play(args, input_fn=input) -> dict:
+    import numpy as np
+    import torch
+
+    from rlcourse.errors import IllegalMoveError
+    from rlcourse.games import make_game
+
+    torch.set_num_threads(1)
+    game = make_game(args.game)
+    agent = _network_player(args.opponent, game, args.simulations)
+    rng = np.random.default_rng(args.seed)
+    human = -1 if args.second else 1
+    state = game.initial_state()
+    what = "a column 0-6" if game.name == "connect4" else "a cell 0-8 (row by row)"
+    print(f"You are {'X' if human == 1 else 'O'}; type {what}, or q to quit.")
+    while state.winner is None:
+        print(game.render(state) + "\n")
+        if state.player == human:
+            text = input_fn("your move: ").strip()
+            if text.lower() in ("q", "quit", "exit"):
+                print("bye")
+                return {"game": game.name, "result": "quit"}
+            try:
+                state = game.next_state(state, int(text) if text.lstrip("-").isdigit() else text)
+            except IllegalMoveError as err:
+                print(f"{err}; try again")
+        else:
+            action = agent.act(game, state, rng)
+            print(f"{agent.name} plays {action}")
+            state = game.next_state(state, action)
+    print(game.render(state))
+    verdict = "a draw" if state.winner == 0 else ("you win" if state.winner == human else "you lose")
+    print(verdict)
+    return {"game": game.name, "result": verdict}
 
 
 def _train(args) -> dict:
@@ -209,16 +365,20 @@ def main(argv: list[str] | None = None) -> int:
         return int(exit_.code or 0)
     try:
         if args.command == "train":
-            summary = _train(args)
+            summary = _train_alphazero(args) if args.algo == "alphazero" else _train(args)
+        elif args.command == "arena":
+            summary = _arena(args)
+        elif args.command == "play":
+            summary = _play(args)
         else:
             summary = _evaluate(args)
     except RLCourseError as err:
         print(f"rlcourse: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, EOFError):
         print("rlcourse: interrupted", file=sys.stderr)
         return 130
-    if args.json:
+    if getattr(args, "json", False):
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
     return 0
 

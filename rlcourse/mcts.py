@@ -124,40 +124,59 @@ class MCTS:
                 best.append(child)
         return best[0] if len(best) == 1 else best[self.rng.integers(len(best))]
 
-    def search(self, state: State) -> np.ndarray:
-        """Run the simulations from ``state``; return the root's visit counts, ``(n_actions,)``."""
+    def start(self, state: State, priors: np.ndarray) -> Node:
+        """Make a new root for ``state`` with the evaluator's ``priors`` (noised if Dirichlet noise is on)."""
         if state.winner is not None:
             raise ValueError("cannot search from a finished game")
-        root = self.root = Node(state)
-        priors, _ = self.evaluator(state, self.rng)
         if self.dirichlet_alpha is not None:
             legal = self.game.legal_actions(state)
             noise = np.zeros_like(priors)
             noise[legal] = self.rng.dirichlet([self.dirichlet_alpha] * len(legal))
             priors = (1 - self.noise_weight) * priors + self.noise_weight * noise
+        root = self.root = Node(state)
         self._expand(root, priors)
         root.visits = 1
-        for _ in range(self.n_simulations):
-            # 1. Selection: walk down to a leaf (no recursion; the path is kept for the backup).
-            node, path = root, [root]
-            while node.children:
-                node = self._select_child(node)
-                path.append(node)
-            # 2-3. Expansion and evaluation of the leaf, valued for its player to move.
-            if node.state.winner is not None:
-                value = terminal_value(node.state)
-            else:
-                priors, value = self.evaluator(node.state, self.rng)
-                self._expand(node, priors)
-            # 4. Backup: the leaf's statistics are for the player who moved into it, the opponent of its mover.
-            for n in reversed(path):
-                n.visits += 1
-                value = -value
-                n.value_sum += value
+        return root
+
+    def select_leaf(self) -> list[Node]:
+        """Selection: walk from the root to a leaf (no recursion); return the path, root first."""
+        node, path = self.root, [self.root]
+        while node.children:
+            node = self._select_child(node)
+            path.append(node)
+        return path
+
+    def expand_and_backup(self, path: list[Node], priors: np.ndarray | None, value: float) -> None:
+        """Expansion with ``priors`` (ignored at a finished game) and backup of ``value``, the leaf's value to its
+        player to move. Each node on the path stores the view of the player who moved into it, so the sign
+        flips before every addition, starting at the leaf (whose mover's opponent moved into it)."""
+        leaf = path[-1]
+        if leaf.state.winner is None:
+            self._expand(leaf, priors)
+        for node in reversed(path):
+            node.visits += 1
+            value = -value
+            node.value_sum += value
+
+    def visit_counts(self) -> np.ndarray:
+        """The root's visit counts per action, ``(n_actions,)``."""
         counts = np.zeros(self.game.n_actions)
-        for a, child in root.children.items():
+        for a, child in self.root.children.items():
             counts[a] = child.visits
         return counts
+
+    def search(self, state: State) -> np.ndarray:
+        """Run the simulations from ``state``; return the root's visit counts, ``(n_actions,)``."""
+        self.start(state, self.evaluator(state, self.rng)[0])
+        for _ in range(self.n_simulations):
+            path = self.select_leaf()  # 1. selection
+            leaf = path[-1].state
+            if leaf.winner is not None:  # 2-3. expansion and evaluation
+                priors, value = None, terminal_value(leaf)
+            else:
+                priors, value = self.evaluator(leaf, self.rng)
+            self.expand_and_backup(path, priors, value)  # 4. backup
+        return self.visit_counts()
 
 
 class MCTSPlayer:

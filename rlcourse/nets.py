@@ -30,7 +30,8 @@ from torch import nn
 
 from rlcourse.errors import ConfigError
 
-__all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "check_hidden"]
+__all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "PolicyValueNet",
+           "check_hidden"]
 
 
 def check_hidden(hidden: Sequence[int]) -> tuple[int, ...]:
@@ -319,3 +320,38 @@ class ActorCritic(nn.Module):
         """The distribution's mode: argmax for discrete actions, the mean for Gaussians."""
         out = self.actor(self._features(torch.as_tensor(obs, dtype=torch.float32)))
         return out.numpy() if self.continuous else out.argmax(-1).numpy()
+
+
+class PolicyValueNet(nn.Module):
+    r"""AlphaZero's network: one convolutional trunk, a policy head and a value head.
+
+    Input: the game's canonical planes ``(B, 2, rows, cols)`` (the mover's stones,
+    the opponent's). Output: policy logits ``(B, n_actions)`` over moves and a value
+    :math:`v \in [-1, 1]`, ``(B,)``, the expected outcome for the player to move.
+
+    >>> net = PolicyValueNet(rows=6, cols=7, n_actions=7, channels=8, blocks=1)
+    >>> logits, value = net(torch.zeros(3, 2, 6, 7))
+    >>> logits.shape, value.shape
+    (torch.Size([3, 7]), torch.Size([3]))
+    """
+
+    def __init__(self, rows: int, cols: int, n_actions: int, channels: int = 64, blocks: int = 3):
+        super().__init__()
+        self.rows, self.cols, self.n_actions, self.channels, self.blocks = rows, cols, n_actions, channels, blocks
+        layers: list[nn.Module] = [nn.Conv2d(2, channels, 3, padding=1), nn.ReLU()]
+        for _ in range(blocks):
+            layers += [nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU()]
+        self.trunk = nn.Sequential(*layers)
+        self.policy_head = nn.Sequential(nn.Conv2d(channels, 2, 1), nn.ReLU(), nn.Flatten(),
+                                         nn.Linear(2 * rows * cols, n_actions))
+        self.value_head = nn.Sequential(nn.Conv2d(channels, 1, 1), nn.ReLU(), nn.Flatten(),
+                                        nn.Linear(rows * cols, 64), nn.ReLU(), nn.Linear(64, 1), nn.Tanh())
+
+    @property
+    def kwargs(self) -> dict:
+        return {"rows": self.rows, "cols": self.cols, "n_actions": self.n_actions, "channels": self.channels,
+                "blocks": self.blocks}
+
+    def forward(self, planes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.trunk(planes)
+        return self.policy_head(h), self.value_head(h).squeeze(-1)
