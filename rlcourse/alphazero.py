@@ -52,7 +52,7 @@ class Config:
     """``tictactoe`` or ``connect4``."""
     seed: int = 0
     """Seeds the network, self-play and the gate."""
-    iterations: int = 12
+    iterations: int = 30
     """Self-play / train / gate rounds."""
     games_per_iteration: int = 64
     """Self-play games per iteration (all workers together)."""
@@ -64,7 +64,7 @@ class Config:
     r"""Root noise :math:`\text{Dir}(\alpha)` in self-play."""
     noise_weight: float = 0.25
     r"""Weight :math:`\varepsilon` of the root noise."""
-    temperature_moves: int = 4
+    temperature_moves: int = 9
     """Moves per game drawn in proportion to the visit counts; later ones are the most visited."""
     channels: int = 32
     """Convolution channels of the network."""
@@ -86,8 +86,9 @@ class Config:
     """Simulations per move in the gate."""
     gate_threshold: float = 0.55
     """Score the trained network needs to replace the best."""
-    workers: int = 1
-    """Processes playing self-play games side by side."""
+    workers: int = 2
+    """Processes playing self-play games side by side (a script that uses more than one needs the usual
+    ``if __name__ == "__main__":`` guard, since the workers are started with ``spawn``)."""
 
     def __post_init__(self):
         make_game(self.game)

@@ -342,10 +342,11 @@ class PolicyValueNet(nn.Module):
         for _ in range(blocks):
             layers += [nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU()]
         self.trunk = nn.Sequential(*layers)
-        self.policy_head = nn.Sequential(nn.Conv2d(channels, 2, 1), nn.ReLU(), nn.Flatten(),
-                                         nn.Linear(2 * rows * cols, n_actions))
-        self.value_head = nn.Sequential(nn.Conv2d(channels, 1, 1), nn.ReLU(), nn.Flatten(),
-                                        nn.Linear(rows * cols, 64), nn.ReLU(), nn.Linear(64, 1), nn.Tanh())
+        # The heads start with a linear 1x1 bottleneck: a ReLU on so few channels can die for every input,
+        # which freezes the head at a constant (it happened to a value head here).
+        self.policy_head = nn.Sequential(nn.Conv2d(channels, 2, 1), nn.Flatten(), nn.Linear(2 * rows * cols, n_actions))
+        self.value_head = nn.Sequential(nn.Conv2d(channels, 2, 1), nn.Flatten(), nn.Linear(2 * rows * cols, 64),
+                                        nn.ReLU(), nn.Linear(64, 1), nn.Tanh())
 
     @property
     def kwargs(self) -> dict:

@@ -34,7 +34,7 @@ def test_self_play_records_targets_from_each_movers_view():
 
 
 def test_alphazero_learns_tictactoe_quickly():
-    config = alphazero.Config(seed=0, iterations=4, games_per_iteration=48, train_steps=100, gate_games=10)
+    config = alphazero.Config(seed=0, iterations=4, games_per_iteration=48, train_steps=100, gate_games=10, workers=1)
     result = alphazero.train(config)
     assert result.games_played == 192 and len(result.iterations) == 4
     assert result.iterations[-1]["value_loss"] < result.iterations[0]["value_loss"]
