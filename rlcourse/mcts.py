@@ -38,7 +38,25 @@ import numpy as np
 
 from rlcourse.games.base import Game, State
 
-__all__ = ["Node", "MCTS", "RandomPlayouts", "terminal_value", "MCTSPlayer"]
+__all__ = ["Node", "MCTS", "RandomPlayouts", "terminal_value", "uct_score", "puct_score", "MCTSPlayer"]
+
+
+def uct_score(q: float, parent_visits: int, visits: int, c: float) -> float:
+    r"""UCT: :math:`Q + c \sqrt{\ln N_\text{parent} / N}`, and :math:`+\infty` for an unvisited child.
+
+    >>> round(uct_score(0.5, parent_visits=10, visits=2, c=1.4), 4)
+    2.0022
+    """
+    return math.inf if visits == 0 else q + c * math.sqrt(math.log(parent_visits) / visits)
+
+
+def puct_score(q: float, prior: float, parent_visits: int, visits: int, c: float) -> float:
+    r"""PUCT: :math:`Q + c\, P \sqrt{N_\text{parent}} / (1 + N)`.
+
+    >>> puct_score(0.0, prior=0.5, parent_visits=16, visits=0, c=1.5)  # 1.5 * 0.5 * 4 / 1
+    3.0
+    """
+    return q + c * prior * math.sqrt(parent_visits) / (1 + visits)
 
 
 def terminal_value(state: State) -> float:
@@ -109,10 +127,8 @@ class MCTS:
 
     def _score(self, parent: Node, child: Node) -> float:
         if self.rule == "uct":
-            if child.visits == 0:
-                return math.inf
-            return child.q + self.c * math.sqrt(math.log(parent.visits) / child.visits)
-        return child.q + self.c * child.prior * math.sqrt(parent.visits) / (1 + child.visits)
+            return uct_score(child.q, parent.visits, child.visits, self.c)
+        return puct_score(child.q, child.prior, parent.visits, child.visits, self.c)
 
     def _select_child(self, node: Node) -> Node:
         best, best_score = [], -math.inf
