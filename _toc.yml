@@ -10,6 +10,9 @@ parts:
     chapters:
       - file: book/actor_critic
       - file: book/ppo
+  - caption: Search and self-play
+    chapters:
+      - file: book/mcts
   - caption: Reference
     chapters:
       - file: book/references

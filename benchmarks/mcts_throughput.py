@@ -1,0 +1,106 @@
+"""MCTS throughput and self-play scaling.
+
+    python benchmarks/mcts_throughput.py
+
+* simulations per second from the initial position, per game: pure MCTS (UCT
+  with random playouts), network-guided PUCT one position at a time, and
+  network-guided PUCT over 64 games at once with the leaves evaluated in one batch;
+* self-play games per second of ``rlcourse.alphazero`` with 1 and 2 worker
+  processes (tic-tac-toe, 32 simulations per move).
+
+Prints tables and writes them to benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+import time
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from _report import machine, markdown_table, write_section  # noqa: E402
+
+from rlcourse import alphazero  # noqa: E402
+from rlcourse.games import ConnectFour, TicTacToe  # noqa: E402
+from rlcourse.mcts import MCTS, RandomPlayouts  # noqa: E402
+
+
+def sims_per_second(game, evaluator, simulations: int, rule: str) -> float:
+    search = MCTS(game, evaluator, simulations, rule=rule, rng=np.random.default_rng(0))
+    start = time.perf_counter()
+    search.search(game.initial_state())
+    return simulations / (time.perf_counter() - start)
+
+
+def batched_sims_per_second(game, net, games: int, simulations: int) -> float:
+    """Simulations per second (all games together) while playing ``games`` games at once."""
+    start = time.perf_counter()
+    winners, _ = alphazero.play_games(game, {1: net, -1: net}, games, simulations, np.random.default_rng(0),
+                                      temperature_moves=game.n_actions)
+    elapsed = time.perf_counter() - start
+    return winners, elapsed
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    rows = []
+    for game, preset in [(TicTacToe(), {}), (ConnectFour(), alphazero.PRESETS["connect4"])]:
+        config = alphazero.Config(game=game.name, **{k: v for k, v in preset.items() if k in ("channels", "blocks")})
+        net = alphazero.make_net(game, config).eval()
+
+        def net_eval(state, rng, net=net, game=game):
+            priors, values = alphazero.evaluate_states(net, game, [state])
+            return priors[0], float(values[0])
+
+        pure = sims_per_second(game, RandomPlayouts(game), 2000, "uct")
+        guided = sims_per_second(game, net_eval, 400, "puct")
+        # batched: count the simulations of the first move of 64 games only
+        games, sims = 64, 64
+        start = time.perf_counter()
+        searches = [MCTS(game, None, sims, rule="puct", rng=np.random.default_rng(i)) for i in range(games)]
+        states = [game.initial_state()] * games
+        priors, _ = alphazero.evaluate_states(net, game, states)
+        for s, st, p in zip(searches, states, priors):
+            s.start(st, p)
+        for _ in range(sims):
+            paths = [s.select_leaf() for s in searches]
+            priors, values = alphazero.evaluate_states(net, game, [p[-1].state for p in paths])
+            for s, path, p, v in zip(searches, paths, priors, values):
+                s.expand_and_backup(path, p, float(v))
+        batched = games * sims / (time.perf_counter() - start)
+        rows.append([game.name, f"{pure:,.0f}", f"{guided:,.0f}", f"{batched:,.0f}"])
+        print(rows[-1], flush=True)
+
+    scaling = []
+    for workers in (1, 2):
+        config = alphazero.Config(seed=0, iterations=2, games_per_iteration=128, train_steps=1, gate_games=2,
+                                  gate_simulations=1, workers=workers)
+        start = time.perf_counter()
+        result = alphazero.train(config)
+        elapsed = time.perf_counter() - start
+        scaling.append([str(workers), f"{result.games_played / elapsed:.1f}"])
+        print(scaling[-1], flush=True)
+    body = f"""## MCTS throughput and self-play scaling
+
+Command: `python benchmarks/mcts_throughput.py`
+Machine: {machine()}.
+
+Simulations per second from the initial position (network: the game's AlphaZero preset, untrained):
+
+{markdown_table(["game", "pure MCTS (UCT, random playouts)", "PUCT + network, one leaf at a time",
+                 "PUCT + network, 64 games' leaves per batch"], rows)}
+
+Self-play games per second, tic-tac-toe (128 games per iteration, 32 simulations per move; the few training
+steps and gate games are included):
+
+{markdown_table(["workers", "games per second"], scaling)}
+"""
+    print(body)
+    write_section("mcts_throughput", body)
+
+
+if __name__ == "__main__":
+    main()
