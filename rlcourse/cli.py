@@ -249,13 +249,14 @@ def _arena(args) -> dict:
     return {"game": args.game, "player_a": args.player_a, "player_b": args.player_b, **result.as_dict()}
 
 
-def _play(args, input_fn=input) -> dict:
+def _play(args, input_fn=None) -> dict:
     import numpy as np
     import torch
 
     from rlcourse.errors import IllegalMoveError
     from rlcourse.games import make_game
 
+    input_fn = input_fn or input  # looked up now, so that a test can replace it
     torch.set_num_threads(1)
     game = make_game(args.game)
     agent = _network_player(args.opponent, game, args.simulations)

@@ -119,3 +119,73 @@ def test_actor_critic_bad_input(args, message, tmp_path, capsys):
     assert main([*args, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_arena_json(capsys):
+    assert main(["arena", "--game", "tictactoe", "minimax", "random", "--games", "10", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result["losses"] == 0 and result["wins"] + result["draws"] == 10
+
+
+def test_train_alphazero_and_use_its_checkpoint(tmp_path, capsys):
+    out = tmp_path / "ttt"
+    assert main(["train", "alphazero", "--game", "tictactoe", "--budget", "1", "--simulations", "4", "--workers", "1",
+                 "--eval-games", "2", "--out", str(out), "--json", "--no-progress"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert {"game", "seed", "games_played", "wall_s", "final_eval"} <= set(summary)
+    assert summary["final_eval"]["games"] == 2 and summary["final_eval"]["opponent"] == "minimax"
+    assert (out / "policy.pt").is_file() and (out / "iterations.csv").is_file()
+    assert main(["arena", "--game", "tictactoe", str(out / "policy.pt"), "random", "--games", "2",
+                 "--simulations", "4", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["games"] == 2
+    assert main(["arena", "--game", "connect4", str(out / "policy.pt"), "random", "--games", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds a policy for tictactoe, not connect4" in err[0]
+
+
+def test_play_reprompts_on_bad_input_and_never_crashes(monkeypatch, capsys):
+    moves = iter(["x", "9", "-1", "", "0", "0", "0", "0", "0", "0", "0", "q"])
+    monkeypatch.setattr("builtins.input", lambda prompt="": next(moves))
+    assert main(["play", "connect4", "--opponent", "random", "--seed", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "a move must be a whole number, got 'x'; try again" in out
+    assert "illegal move 9 in connect4" in out and "illegal move -1" in out
+    assert "a move must be a whole number, got ''" in out
+    assert out.strip().splitlines()[-1] in ("bye", "you win", "you lose", "a draw")
+
+
+def test_play_refuses_a_full_column(monkeypatch, capsys):
+    class Stacker:  # an opponent that always plays column 0 while it can
+        name = "stacker"
+
+        def act(self, game, state, rng):
+            return int(game.legal_actions(state)[0])
+
+    monkeypatch.setattr("rlcourse.cli._network_player", lambda spec, game, sims: Stacker())
+    moves = iter(["0", "0", "0", "0", "1", "q"])  # X and O fill column 0 in turn; the fourth X there is refused
+    monkeypatch.setattr("builtins.input", lambda prompt="": next(moves))
+    assert main(["play", "connect4"]) == 0
+    out = capsys.readouterr().out
+    assert "illegal move 0 in connect4; legal moves: [1, 2, 3, 4, 5, 6]; try again" in out
+    assert out.strip().splitlines()[-1] == "bye"
+
+
+def test_play_end_of_input_is_a_clean_exit(monkeypatch, capsys):
+    def no_more_input(prompt=""):
+        raise EOFError
+
+    monkeypatch.setattr("builtins.input", no_more_input)
+    assert main(["play", "tictactoe", "--opponent", "random"]) == 130
+    assert capsys.readouterr().err.strip() == "rlcourse: interrupted"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["arena", "--game", "connect4", "minimax", "random"], "only tic-tac-toe"),
+    (["arena", "--game", "tictactoe", "mcts:0", "random"], "mcts needs a positive whole number"),
+    (["arena", "--game", "tictactoe", "nobody", "random"], "unknown player 'nobody'"),
+    (["arena", "--game", "tictactoe", "missing.pt", "random"], "no checkpoint at 'missing.pt'"),
+])
+def test_arena_bad_input(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
