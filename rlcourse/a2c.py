@@ -35,7 +35,7 @@ import torch
 
 from rlcourse.checks import check_env_spaces, check_learning_rate, check_positive, check_unit_interval
 from rlcourse.envs import make_vec_env
-from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
+from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, solved_threshold
 from rlcourse.losses import reinforce_loss, value_loss
 from rlcourse.nets import check_hidden
 from rlcourse.ppo import Result, explained_variance, make_agent
@@ -143,11 +143,8 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
         # 4. Evaluate by the protocol.
         if result.env_steps >= next_eval or update == num_updates - 1:
             next_eval += config.eval_every
-            ev = evaluator(agent.numpy_actor().mode)
-            result.wall_s = time.perf_counter() - start
-            result.evaluations.append({"env_steps": result.env_steps, "wall_s": result.wall_s,
-                                       "mean": ev.mean, "std": ev.std})
-            result.solved = threshold is not None and ev.mean >= threshold
+            result.solved = record_evaluation(result, evaluator, agent.numpy_actor().mode, start, threshold,
+                                              env_steps=result.env_steps)
         if callback is not None:
             callback(result)
         if result.solved and config.stop_when_solved:

@@ -20,6 +20,7 @@ than one per episode and step.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -27,7 +28,8 @@ import numpy as np
 
 from rlcourse.envs import check_env_id, make_vec_env
 
-__all__ = ["SOLVED_AT", "EVAL_SEED_OFFSET", "solved_threshold", "EvalResult", "Evaluator", "evaluate"]
+__all__ = ["SOLVED_AT", "EVAL_SEED_OFFSET", "solved_threshold", "EvalResult", "Evaluator", "evaluate",
+           "record_evaluation"]
 
 #: Mean return over 20 greedy evaluation episodes at which an env counts as solved.
 SOLVED_AT = {"CartPole-v1": 475.0, "Pendulum-v1": -200.0, "Acrobot-v1": -100.0}
@@ -105,3 +107,14 @@ def evaluate(act: Callable[[np.ndarray], np.ndarray], env_id: str, episodes: int
         return evaluator(act)
     finally:
         evaluator.close()
+
+
+def record_evaluation(result, evaluator: Evaluator, act: Callable[[np.ndarray], np.ndarray], start: float,
+                      threshold: float | None, **where) -> bool:
+    """One evaluation point of a training run: evaluate ``act``, stamp ``result.wall_s`` (seconds since
+    ``start``, a ``time.perf_counter()`` reading), append ``{**where, "wall_s", "mean", "std"}`` to
+    ``result.evaluations``, and return whether the mean reached ``threshold``."""
+    ev = evaluator(act)
+    result.wall_s = time.perf_counter() - start
+    result.evaluations.append({**where, "wall_s": result.wall_s, "mean": ev.mean, "std": ev.std})
+    return threshold is not None and ev.mean >= threshold

@@ -40,7 +40,7 @@ import torch
 from rlcourse.checks import action_kind, check_env_spaces, check_learning_rate, check_positive, check_unit_interval
 from rlcourse.envs import flat_observations, make_vec_env
 from rlcourse.errors import ConfigError
-from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
+from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, solved_threshold
 from rlcourse.losses import ppo_clip_loss, value_loss
 from rlcourse.nets import ActorCritic, check_hidden
 from rlcourse.returns import check_gamma
@@ -245,11 +245,8 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
         # 4. Evaluate the policy's mode by the protocol.
         if result.env_steps >= next_eval or update == num_updates - 1:
             next_eval += config.eval_every
-            ev = evaluator(agent.numpy_actor().mode)
-            result.wall_s = time.perf_counter() - start
-            result.evaluations.append({"env_steps": result.env_steps, "wall_s": result.wall_s,
-                                       "mean": ev.mean, "std": ev.std})
-            result.solved = threshold is not None and ev.mean >= threshold
+            result.solved = record_evaluation(result, evaluator, agent.numpy_actor().mode, start, threshold,
+                                              env_steps=result.env_steps)
         if callback is not None:
             callback(result)
         if result.solved and config.stop_when_solved:

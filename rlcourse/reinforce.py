@@ -32,7 +32,7 @@ import torch
 
 from rlcourse.checks import check_env_spaces, check_learning_rate, check_positive
 from rlcourse.envs import discrete_actions, flat_observations, make_env
-from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
+from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, solved_threshold
 from rlcourse.losses import reinforce_loss
 from rlcourse.nets import CategoricalPolicy, check_hidden
 from rlcourse.returns import check_gamma, discounted_returns, normalize
@@ -158,11 +158,8 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
 
         # 4. Evaluate the greedy policy by the protocol.
         if episode % config.eval_every == 0 or episode == config.max_episodes:
-            ev = evaluator(policy.numpy_actor().mode)
-            result.wall_s = time.perf_counter() - start
-            result.evaluations.append({"episode": episode, "env_steps": env_steps, "wall_s": result.wall_s,
-                                       "mean": ev.mean, "std": ev.std})
-            if threshold is not None and ev.mean >= threshold:
+            if record_evaluation(result, evaluator, policy.numpy_actor().mode, start, threshold,
+                                 episode=episode, env_steps=env_steps):
                 result.solved = True
         if callback is not None:
             callback(result)
