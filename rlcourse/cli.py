@@ -185,6 +185,9 @@ def _train_alphazero(args) -> dict:
         bar.update(1)
         last = result.iterations[-1]
         bar.set_postfix(games=result.games_played, gate=f"{last['gate_score']:.2f}", refresh=False)
+        # The best network so far, after every iteration: an interrupted run keeps its work.
+        save(out / "latest.pt", result.net, algo="alphazero", env_id=args.game,
+             extra={"iteration": last["iteration"], "games_played": result.games_played, "wall_s": result.wall_s})
 
     try:
         result = alphazero.train(config, callback=progress)

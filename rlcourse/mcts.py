@@ -38,7 +38,7 @@ import numpy as np
 
 from rlcourse.games.base import Game, State
 
-__all__ = ["Node", "MCTS", "RandomPlayouts", "terminal_value", "uct_score", "puct_score", "MCTSPlayer"]
+__all__ = ["Node", "backup", "MCTS", "RandomPlayouts", "terminal_value", "uct_score", "puct_score", "MCTSPlayer"]
 
 
 def uct_score(q: float, parent_visits: int, visits: int, c: float) -> float:
@@ -62,6 +62,24 @@ def puct_score(q: float, prior: float, parent_visits: int, visits: int, c: float
 def terminal_value(state: State) -> float:
     """Value of a finished game to the player to move there: 0 for a draw, -1 otherwise (the opponent just won)."""
     return 0.0 if state.winner == 0 else -1.0
+
+
+def backup(path: list[Node], value: float) -> None:
+    """Backup: add one visit and ``value`` to every node of ``path`` (root first), flipping the sign at each level.
+
+    ``value`` is the leaf's value to its player to move; each node stores the view of
+    the player who moved *into* it, so the sign flips before every addition, starting
+    at the leaf.
+
+    >>> root, child = Node(None), Node(None)
+    >>> backup([root, child], 1.0)  # good for the player to move at the child...
+    >>> (child.visits, child.value_sum), (root.visits, root.value_sum)  # ...so bad for the one who moved into it
+    ((1, -1.0), (1, 1.0))
+    """
+    for node in reversed(path):
+        node.visits += 1
+        value = -value
+        node.value_sum += value
 
 
 class Node:
@@ -163,16 +181,12 @@ class MCTS:
         return path
 
     def expand_and_backup(self, path: list[Node], priors: np.ndarray | None, value: float) -> None:
-        """Expansion with ``priors`` (ignored at a finished game) and backup of ``value``, the leaf's value to its
-        player to move. Each node on the path stores the view of the player who moved into it, so the sign
-        flips before every addition, starting at the leaf (whose mover's opponent moved into it)."""
+        """Expansion with ``priors`` (ignored at a finished game) and :func:`backup` of ``value``, the leaf's value
+        to its player to move."""
         leaf = path[-1]
         if leaf.state.winner is None:
             self._expand(leaf, priors)
-        for node in reversed(path):
-            node.visits += 1
-            value = -value
-            node.value_sum += value
+        backup(path, value)
 
     def visit_counts(self) -> np.ndarray:
         """The root's visit counts per action, ``(n_actions,)``."""

@@ -1,0 +1,810 @@
+r"""Autograders for the book's exercises: your function against the package's reference.
+
+Each checker takes the function you wrote, runs it on many cases (hand-worked
+ones, edge cases, random ones), prints a short verdict and returns it as a
+:class:`Verdict`. When a case fails, the verdict shows the *smallest* failing
+case, the expected and the actual values, and a hint: the checker also runs a
+list of common mistakes on the same cases, and if your outputs match one of them,
+the hint names it.
+
+>>> import numpy as np
+>>> from rlcourse import check
+>>> def my_returns(rewards, gamma):
+...     out, running = [], 0.0
+...     for r in reversed(rewards):
+...         running = r + gamma * running
+...         out.append(running)
+...     return out[::-1]
+>>> verdict = check.discounted_returns(my_returns)  # doctest: +ELLIPSIS
+discounted_returns: all ... cases passed.
+>>> bool(verdict)
+True
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Verdict", "Failure", "discounted_returns", "gae", "ppo_clip_loss", "puct_score", "mcts_backup",
+           "shaping_reward", "reinforce_loss", "td_errors", "approx_kl", "uct_score", "visit_policy",
+           "alphazero_loss"]
+
+
+@dataclass
+class Case:
+    name: str
+    inputs: dict
+    size: int
+
+
+@dataclass
+class Failure:
+    """The smallest case your function got wrong."""
+
+    case: str
+    inputs: dict
+    expected: object
+    actual: object
+    hint: str
+    mistake: str | None
+    """The key of the common mistake your outputs match, if any."""
+
+
+@dataclass
+class Verdict:
+    """What a checker found; true when every case passed."""
+
+    exercise: str
+    passed: int
+    total: int
+    failure: Failure | None = None
+    passed_cases: list[str] = field(default_factory=list)
+
+    def __bool__(self) -> bool:
+        return self.failure is None
+
+    def __str__(self) -> str:
+        if self.failure is None:
+            return f"{self.exercise}: all {self.total} cases passed."
+        f = self.failure
+        inputs = "\n".join(f"    {k} = {_show(v)}" for k, v in f.inputs.items())
+        return (f"{self.exercise}: {self.passed} of {self.total} cases passed. The smallest failing case, "
+                f"'{f.case}':\n{inputs}\n  expected: {_show(f.expected)}\n  got:      {_show(f.actual)}\n"
+                f"  hint: {f.hint}")
+
+    def __repr__(self) -> str:
+        return f"<Verdict {self.exercise}: {'passed' if self else 'failed'} {self.passed}/{self.total}>"
+
+
+def _show(value) -> str:
+    if hasattr(value, "detach"):  # a torch tensor
+        value = value.detach().numpy()
+    if isinstance(value, np.ndarray):
+        return np.array2string(value, precision=4, suppress_small=True, separator=", ")
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, str):
+        return value
+    if isinstance(value, list) and value and isinstance(value[0], dict):
+        return "[" + ", ".join("{" + ", ".join(f"{k}: {_show(v)}" for k, v in d.items()) + "}" for d in value) + "]"
+    return repr(value)
+
+
+def _as_array(value) -> np.ndarray:
+    if hasattr(value, "detach"):  # a torch tensor
+        value = value.detach().cpu().numpy()
+    return np.asarray(value, dtype=np.float64)
+
+
+def _close(a, b) -> bool:
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return a.shape == b.shape and np.allclose(a, b, rtol=1e-5, atol=1e-6, equal_nan=True)
+
+
+def _grade(exercise: str, fn: Callable, cases: list[Case], reference: Callable, mistakes: dict, generic_hint: str,
+           convert: Callable = _as_array, verbose: bool = True) -> Verdict:
+    """Run ``fn`` and ``reference`` on every case (arguments by position, in the order of ``Case.inputs``); name the mistake whose outputs match ``fn``'s on the failures.
+
+    ``mistakes`` maps a key to ``(wrong function, hint)``. A mistake is named if it
+    reproduces ``fn``'s output on every failing case where it differs from the reference.
+    """
+    _check_callable(exercise, fn)
+    cases = sorted(cases, key=lambda c: c.size)
+    failures, passed = [], []
+    for case in cases:
+        expected = convert(reference(*_copy(case.inputs).values()))
+        try:
+            actual = convert(fn(*_copy(case.inputs).values()))
+        except Exception as error:  # the learner's code: report whatever it raised
+            actual = f"{type(error).__name__}: {error}"
+        if isinstance(actual, str) or not _close(actual, expected):
+            failures.append((case, expected, actual))
+        else:
+            passed.append(case.name)
+    verdict = Verdict(exercise, len(passed), len(cases), passed_cases=passed)
+    if failures:
+        case, expected, actual = failures[0]
+        key, hint = _diagnose(failures, mistakes, convert)
+        if key is None:
+            if isinstance(actual, str):
+                hint = f"your function raised an error on this case: {actual}"
+            else:
+                wrong_shape = [(c, e, a) for c, e, a in failures if not isinstance(a, str) and
+                               np.shape(a) != np.shape(e)]
+                if wrong_shape:
+                    c, e, a = wrong_shape[0]
+                    hint = (f"on the case '{c.name}' the output has shape {np.shape(a)}, but it should have shape "
+                            f"{np.shape(e)}")
+                else:
+                    hint = generic_hint
+        verdict.failure = Failure(case.name, case.inputs, expected, actual, hint, key)
+    if verbose:
+        print(verdict)
+    return verdict
+
+
+def _check_callable(exercise: str, fn) -> None:
+    if not callable(fn):
+        raise TypeError(f"check.{exercise} needs your function itself, e.g. check.{exercise}(my_fn), "
+                        f"not {type(fn).__name__}")
+
+
+def _copy(inputs: dict) -> dict:
+    """Fresh copies, so that a function that writes into its inputs cannot spoil the next run."""
+    out = {}
+    for k, v in inputs.items():
+        if isinstance(v, np.ndarray):
+            out[k] = v.copy()
+        elif hasattr(v, "clone"):
+            out[k] = v.clone()
+        elif isinstance(v, list):
+            out[k] = list(v)
+        else:
+            out[k] = v
+    return out
+
+
+def _diagnose(failures, mistakes: dict, convert) -> tuple[str | None, str]:
+    """The first mistake that reproduces ``fn``'s output on every failing case where both give finite numbers
+    (a mistake like dividing by zero visits shows up as an error or an infinity, which is not compared)."""
+    for key, (wrong, hint) in mistakes.items():
+        matched, contradicted = 0, False
+        for case, expected, actual in failures:
+            try:
+                predicted = convert(wrong(*_copy(case.inputs).values()))
+            except Exception:
+                continue
+            if isinstance(actual, str) or not (np.all(np.isfinite(predicted)) and np.all(np.isfinite(actual))):
+                continue
+            if _close(predicted, actual):
+                matched += 1
+            else:
+                contradicted = True
+                break
+        if matched and not contradicted:
+            return key, hint
+    return None, ""
+
+
+# --- returns ---------------------------------------------------------------------------------------------------
+
+
+def _returns_cases(rng: np.random.Generator) -> list[Case]:
+    cases = [Case("hand-worked: rewards 1, 1, 1 with gamma 0.5 (answer 1.75, 1.5, 1)",
+                  dict(rewards=[1.0, 1.0, 1.0], gamma=0.5), 3),
+             Case("a single step", dict(rewards=[2.0], gamma=0.9), 1),
+             Case("gamma 0: each return is its own reward", dict(rewards=[1.0, -2.0, 3.0], gamma=0.0), 3),
+             Case("gamma 1: rewards to go", dict(rewards=[1.0, 2.0, 3.0, 4.0], gamma=1.0), 4),
+             Case("a reward only at the end", dict(rewards=[0.0, 0.0, 0.0, 1.0], gamma=0.9), 4)]
+    for i in range(6):
+        n = int(rng.integers(2, 30))
+        cases.append(Case(f"random episode {i + 1} ({n} steps)",
+                          dict(rewards=rng.normal(size=n).round(3).tolist(), gamma=float(rng.uniform(0.5, 1.0))),
+                          n))
+    return cases
+
+
+def discounted_returns(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(rewards, gamma) -> returns``: :math:`R_t = r_t + \gamma R_{t+1}` for one episode, :math:`R_T = 0`.
+
+    ``rewards`` is a list of floats; the output may be a list, an array or a tensor of the same length.
+    """
+    from rlcourse import returns
+
+    def shifted(rewards, gamma):  # R_t = gamma * R_{t+1} from t+1 on: the reward r_t left out
+        return np.append(returns.discounted_returns(rewards, gamma)[1:], 0.0)
+
+    def forward(rewards, gamma):
+        return np.cumsum([gamma ** k * r for k, r in enumerate(rewards)])
+
+    def discount_first(rewards, gamma):  # R_t = gamma * (r_t + R_{t+1})
+        return gamma * returns.discounted_returns(rewards, gamma)
+
+    mistakes = {
+        "off-by-one": (shifted, "off by one step: R_t must include the reward r_t of step t itself, "
+                                "R_t = r_t + gamma * R_{t+1}, with R_T = 0 after the last step."),
+        "forward": (forward, "you summed from the start of the episode forwards; the return looks ahead: "
+                             "loop backwards from the last step."),
+        "discount-first": (discount_first, "the reward of step t is not discounted: R_t = r_t + gamma * R_{t+1}, "
+                                           "not gamma * (r_t + R_{t+1})."),
+        "no-discount": (lambda rewards, gamma: returns.discounted_returns(rewards, 1.0),
+                        "gamma is missing: each step further ahead counts gamma times less."),
+        "total": (lambda rewards, gamma: np.full(len(rewards), returns.discounted_returns(rewards, gamma)[0]),
+                  "every step got the return of the whole episode; R_t counts only the rewards from t on."),
+        "reversed": (lambda rewards, gamma: returns.discounted_returns(rewards, gamma)[::-1],
+                     "the values are right but in reverse order: after a backward loop, reverse the list."),
+    }
+    return _grade("discounted_returns", fn, _returns_cases(np.random.default_rng(0)), returns.discounted_returns,
+                  mistakes, "compare your loop with R_t = r_t + gamma * R_{t+1}, run from the last step back.",
+                  verbose=verbose)
+
+
+def _gae_cases(rng: np.random.Generator) -> list[Case]:
+    def case(name, rewards, values, next_values, terminated, truncated, gamma, lam):
+        return Case(name, dict(rewards=np.array(rewards, float), values=np.array(values, float),
+                               next_values=np.array(next_values, float), terminated=np.array(terminated, bool),
+                               truncated=np.array(truncated, bool), gamma=gamma, lam=lam), len(rewards))
+
+    f, t = False, True
+    cases = [
+        case("hand-worked: terminates at step 2 (answer 1.25, 0.5)", [1, 1], [0.5, 0.5], [0.5, 9.9], [f, t], [f, f],
+             1.0, 0.5),
+        case("a single step that does not end", [1.0], [0.5], [2.0], [f], [f], 0.9, 0.95),
+        case("a single step that terminates", [1.0], [0.5], [2.0], [t], [f], 0.9, 0.95),
+        case("a single step cut by a time limit", [1.0], [0.5], [2.0], [f], [t], 0.9, 0.95),
+        case("lambda 0: the TD errors", [1, 0, 2], [0.5, 1.0, 0.2], [1.0, 0.2, 0.7], [f, f, f], [f, f, f], 0.9, 0.0),
+        case("lambda 1 and gamma 1", [1, 0, 2], [0.5, 1.0, 0.2], [1.0, 0.2, 0.7], [f, f, f], [f, f, f], 1.0, 1.0),
+        case("a terminal in the middle", [1, 1, 1, 1], [0.3, 0.6, 0.2, 0.4], [0.6, 5.0, 0.4, 0.9], [f, t, f, f],
+             [f, f, f, f], 0.9, 0.8),
+        case("a truncation in the middle (V of the final observation is bootstrapped)", [1, 1, 1, 1],
+             [0.3, 0.6, 0.2, 0.4], [0.6, 5.0, 0.4, 0.9], [f, f, f, f], [f, t, f, f], 0.9, 0.8),
+    ]
+    for i in range(5):
+        n = int(rng.integers(3, 25))
+        terminated = rng.random(n) < 0.15
+        truncated = ~terminated & (rng.random(n) < 0.15)
+        cases.append(case(f"random rollout {i + 1} ({n} steps, several episodes)", rng.normal(size=n).round(3),
+                          rng.normal(size=n).round(3), rng.normal(size=n).round(3), terminated, truncated,
+                          float(rng.uniform(0.8, 1.0)), float(rng.uniform(0.5, 1.0))))
+    return cases
+
+
+def gae(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(rewards, values, next_values, terminated, truncated, gamma, lam) -> advantages``, all ``(T,)``.
+
+    :math:`\delta_t = r_t + \gamma (1 - d^\text{term}_t) V(s_{t+1}) - V(s_t)`,
+    :math:`A_t = \delta_t + \gamma\lambda (1 - d_t) A_{t+1}` with :math:`d_t` = terminated or truncated
+    (see :func:`rlcourse.returns.gae`).
+    """
+    from rlcourse import returns
+
+    def reference(rewards, values, next_values, terminated, truncated, gamma, lam):
+        return returns.gae(rewards, values, next_values, terminated, truncated, gamma, lam)[0]
+
+    def no_terminal_mask(rewards, values, next_values, terminated, truncated, gamma, lam):
+        return reference(rewards, values, next_values, np.zeros_like(terminated), terminated | truncated, gamma, lam)
+
+    def truncation_as_termination(rewards, values, next_values, terminated, truncated, gamma, lam):
+        return reference(rewards, values, next_values, terminated | truncated, np.zeros_like(truncated), gamma, lam)
+
+    def leaks_across(rewards, values, next_values, terminated, truncated, gamma, lam):
+        deltas = rewards + gamma * np.where(terminated, 0.0, next_values) - values
+        out, running = np.empty(len(rewards)), 0.0
+        for i in range(len(rewards) - 1, -1, -1):
+            running = deltas[i] + gamma * lam * running
+            out[i] = running
+        return out
+
+    def returns_not_advantages(rewards, values, next_values, terminated, truncated, gamma, lam):
+        return reference(rewards, values, next_values, terminated, truncated, gamma, lam) + values
+
+    mistakes = {
+        "forgotten-terminal-mask": (no_terminal_mask, "after a termination the next state is worth nothing: multiply "
+                                    "V(s_{t+1}) by (1 - terminated_t) in the TD error."),
+        "truncation-as-termination": (truncation_as_termination, "a truncation is not a death: at a time limit keep "
+                                      "gamma * V(s_{t+1}) in the TD error; only stop the advantage from flowing back "
+                                      "into the previous episode."),
+        "leak-across-episodes": (leaks_across, "the advantage flowed across an episode boundary: multiply the carried "
+                                 "A_{t+1} by (1 - d_t), where d_t is terminated or truncated."),
+        "returns": (returns_not_advantages, "you returned A_t + V(s_t), the critic's targets; the exercise asks for "
+                                            "the advantages A_t."),
+        "lambda-gamma": (lambda rewards, values, next_values, terminated, truncated, gamma, lam:
+                         reference(rewards, values, next_values, terminated, truncated, gamma, 1.0),
+                         "lambda is missing from the carry: A_t = delta_t + gamma * lambda * (1 - d_t) * A_{t+1}."),
+    }
+    return _grade("gae", fn, _gae_cases(np.random.default_rng(1)), reference, mistakes,
+                  "compute the TD errors first, then run A_t = delta_t + gamma * lambda * (1 - d_t) * A_{t+1} "
+                  "backwards.", verbose=verbose)
+
+
+def _td_reference(rewards, values, next_values, terminated, truncated, gamma):
+    return rewards + gamma * np.where(terminated, 0.0, next_values) - values
+
+
+def td_errors(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(rewards, values, next_values, terminated, truncated, gamma) -> deltas``:
+    :math:`\delta_t = r_t + \gamma (1 - d^\text{term}_t) V(s_{t+1}) - V(s_t)`, all ``(T,)``."""
+    cases = []
+    for c in _gae_cases(np.random.default_rng(2)):
+        inputs = {k: v for k, v in c.inputs.items() if k != "lam"}
+        cases.append(Case(c.name.replace(" (answer 1.25, 0.5)", " (answer 1, 0.5)"), inputs, c.size))
+
+    mistakes = {
+        "forgotten-terminal-mask": (lambda rewards, values, next_values, terminated, truncated, gamma:
+                                    rewards + gamma * next_values - values,
+                                    "after a termination the next state is worth nothing: use "
+                                    "(1 - terminated_t) * V(s_{t+1})."),
+        "truncation-as-termination": (lambda rewards, values, next_values, terminated, truncated, gamma:
+                                      rewards + gamma * np.where(terminated | truncated, 0.0, next_values) - values,
+                                      "a truncation is not a death: at a time limit V(s_{t+1}) is still bootstrapped."),
+        "no-baseline": (lambda rewards, values, next_values, terminated, truncated, gamma:
+                        rewards + gamma * np.where(terminated, 0.0, next_values),
+                        "subtract V(s_t): the TD error compares the target with what the critic expected."),
+    }
+    return _grade("td_errors", fn, cases, _td_reference, mistakes,
+                  "delta_t = r_t + gamma * (1 - terminated_t) * V(s_{t+1}) - V(s_t).", verbose=verbose)
+
+
+def shaping_reward(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(phi_s, phi_next, gamma, terminated) -> F``: potential-based shaping
+    :math:`F = \gamma \Phi(s') - \Phi(s)`, with :math:`\Phi = 0` at a terminal :math:`s'`; arrays ``(T,)``."""
+
+    def reference(phi_s, phi_next, gamma, terminated):
+        return gamma * np.where(terminated, 0.0, phi_next) - phi_s
+
+    rng = np.random.default_rng(3)
+    f, t = False, True
+    cases = [Case("hand-worked: Phi 1 -> 2 with gamma 0.5 (answer 0)", dict(phi_s=np.array([1.0]),
+                  phi_next=np.array([2.0]), gamma=0.5, terminated=np.array([f])), 1),
+             Case("a terminal next state (its potential counts as 0)", dict(phi_s=np.array([1.0, 2.0]),
+                  phi_next=np.array([2.0, 3.0]), gamma=0.9, terminated=np.array([f, t])), 2),
+             Case("gamma 1", dict(phi_s=np.array([0.5, -1.0]), phi_next=np.array([-1.0, 0.25]), gamma=1.0,
+                                  terminated=np.array([f, f])), 2)]
+    for i in range(4):
+        n = int(rng.integers(3, 12))
+        cases.append(Case(f"random steps {i + 1}", dict(phi_s=rng.normal(size=n), phi_next=rng.normal(size=n),
+                                                         gamma=float(rng.uniform(0.8, 1)),
+                                                         terminated=rng.random(n) < 0.3), n))
+    mistakes = {
+        "sign": (lambda phi_s, phi_next, gamma, terminated: -reference(phi_s, phi_next, gamma, terminated),
+                 "the sign is flipped: F = gamma * Phi(s') - Phi(s) rewards moving to higher potential."),
+        "no-gamma": (lambda phi_s, phi_next, gamma, terminated: np.where(terminated, 0.0, phi_next) - phi_s,
+                     "gamma is missing: with F = Phi(s') - Phi(s) the shaped optimum can change when gamma < 1."),
+        "terminal-potential": (lambda phi_s, phi_next, gamma, terminated: gamma * phi_next - phi_s,
+                               "a terminal state's potential must be 0, or ending the episode itself gets rewarded."),
+    }
+    return _grade("shaping_reward", fn, cases, reference, mistakes,
+                  "F = gamma * Phi(s') - Phi(s), with Phi(s') = 0 when s' is terminal.", verbose=verbose)
+
+
+# --- losses (PyTorch) ------------------------------------------------------------------------------------------
+
+
+def _loss_and_grad(value, log_probs):
+    """The loss as a float and its gradient with respect to ``log_probs`` (NaN if the loss has none)."""
+    import torch
+
+    if not isinstance(value, torch.Tensor):
+        raise TypeError(f"the loss must be a torch tensor that PyTorch can differentiate, got {type(value).__name__}")
+    if value.numel() != 1:
+        raise ValueError(f"the loss must be one number (a tensor of one element), got shape {tuple(value.shape)}")
+    if not value.requires_grad:
+        raise ValueError("the loss has no gradient: do not call .item(), .detach() or .numpy() on the way")
+    (grad,) = torch.autograd.grad(value, log_probs, allow_unused=True)
+    grad = torch.zeros_like(log_probs) if grad is None else grad
+    return np.concatenate([[value.item()], grad.numpy()])
+
+
+def _torch_cases(rng, extra: Callable) -> list[Case]:
+    import torch
+
+    def case(name, new, old, adv, **more):
+        return Case(name, dict(log_probs=torch.tensor(np.log(new), dtype=torch.float64).requires_grad_(),
+                               old_log_probs=torch.tensor(np.log(old), dtype=torch.float64),
+                               advantages=torch.tensor(adv, dtype=torch.float64), **more), len(new))
+
+    cases = [case("hand-worked: ratios 1.2 and 0.6, advantages 1 and -1, eps 0.1 (answer -0.1)", [0.6, 0.3],
+                  [0.5, 0.5], [1.0, -1.0], **extra(0.1)),
+             case("one sample, ratio 1", [0.5], [0.5], [2.0], **extra(0.2)),
+             case("positive advantage, ratio far above 1 + eps", [0.9], [0.3], [1.5], **extra(0.2)),
+             case("negative advantage, ratio far below 1 - eps", [0.1], [0.5], [-1.0], **extra(0.2)),
+             case("positive advantage, ratio below 1 - eps (never clipped)", [0.1], [0.5], [1.0], **extra(0.2)),
+             case("negative advantage, ratio above 1 + eps (never clipped)", [0.9], [0.3], [-1.0], **extra(0.2))]
+    for i in range(4):
+        n = int(rng.integers(3, 16))
+        cases.append(case(f"random batch {i + 1} ({n} samples)", rng.uniform(0.05, 0.95, n),
+                          rng.uniform(0.05, 0.95, n), rng.normal(size=n), **extra(float(rng.uniform(0.1, 0.3)))))
+    return cases
+
+
+def ppo_clip_loss(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(log_probs, old_log_probs, advantages, clip_eps) -> loss``, tensors ``(B,)`` to a scalar tensor:
+    :math:`-\frac1B \sum_t \min(r_t A_t, \operatorname{clip}(r_t, 1-\epsilon, 1+\epsilon) A_t)`.
+
+    Both the loss and its gradient with respect to ``log_probs`` are compared.
+    """
+    import torch
+
+    from rlcourse import losses
+
+    def reference(log_probs, old_log_probs, advantages, clip_eps):
+        return losses.ppo_clip_loss(log_probs, old_log_probs, advantages, clip_eps)[0]
+
+    def surrogate(combine, sign=-1.0, clip=True):
+        def wrong(log_probs, old_log_probs, advantages, clip_eps):
+            ratio = (log_probs - old_log_probs).exp()
+            clipped = ratio.clamp(1 - clip_eps, 1 + clip_eps) if clip else ratio
+            return sign * combine(ratio * advantages, clipped * advantages).mean()
+        return wrong
+
+    mistakes = {
+        "wrong-sign": (surrogate(torch.min, +1.0), "the sign is wrong: the optimizer minimizes, so the loss is minus "
+                                                   "the clipped objective."),
+        "max-instead-of-min": (surrogate(torch.max), "min and max are swapped: PPO takes the minimum of the "
+                                                     "unclipped and clipped terms, a pessimistic bound."),
+        "clipped-only": (lambda log_probs, old_log_probs, advantages, clip_eps: -(
+            (log_probs - old_log_probs).exp().clamp(1 - clip_eps, 1 + clip_eps) * advantages).mean(),
+            "only the clipped term is used: take the min with the unclipped r_t * A_t, so that a move in the "
+            "unfavoured direction is never clipped."),
+        "unclipped": (surrogate(torch.min, clip=False), "the ratio is never clipped: clamp r_t to "
+                                                        "[1 - eps, 1 + eps] in the second term."),
+        "log-ratio": (lambda log_probs, old_log_probs, advantages, clip_eps: -torch.min(
+            (log_probs - old_log_probs) * advantages,
+            (log_probs - old_log_probs).clamp(1 - clip_eps, 1 + clip_eps) * advantages).mean(),
+            "the ratio is exp(log_probs - old_log_probs), not the difference of the logs."),
+        "sum": (lambda log_probs, old_log_probs, advantages, clip_eps:
+                reference(log_probs, old_log_probs, advantages, clip_eps) * len(log_probs),
+                "the loss is summed over the batch; take the mean."),
+    }
+
+    cases = _torch_cases(np.random.default_rng(4), lambda eps: {"clip_eps": eps})
+    return _grade_torch("ppo_clip_loss", fn, cases, reference, mistakes,
+                        "ratio = exp(log_probs - old_log_probs); loss = -mean(min(ratio * A, clip(ratio) * A)).",
+                        verbose)
+
+
+def _grade_torch(exercise, fn, cases, reference, mistakes, generic_hint, verbose) -> Verdict:
+    """Like :func:`_grade`, comparing the loss and its gradient with respect to ``log_probs``."""
+    _check_callable(exercise, fn)
+
+    def with_grad(f):
+        def run(*inputs):  # log_probs first
+            return _loss_and_grad(f(*inputs), inputs[0])
+        return run
+
+    wrapped = {k: (with_grad(w), hint) for k, (w, hint) in mistakes.items()}
+    verdict = _grade(exercise, with_grad(fn), cases, with_grad(reference), wrapped, generic_hint,
+                     convert=lambda v: v, verbose=False)
+    if verdict.failure is not None:
+        split = (lambda v: v if isinstance(v, str) else
+                 f"loss {v[0]:.6g}, gradient with respect to {name} {_show(v[1:])}")
+        name = next(iter(verdict.failure.inputs))
+        verdict.failure.expected, verdict.failure.actual = (split(verdict.failure.expected),
+                                                            split(verdict.failure.actual))
+    if verbose:
+        print(verdict)
+    return verdict
+
+
+def reinforce_loss(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(log_probs, returns) -> loss``: :math:`-\sum_t \log\pi(a_t \mid s_t) R_t`, tensors ``(T,)``.
+
+    Both the loss and its gradient with respect to ``log_probs`` are compared.
+    """
+    import torch
+
+    from rlcourse import losses
+
+    rng = np.random.default_rng(5)
+    cases = [Case("hand-worked: probabilities 0.5, 0.25 with returns 1, 2 (answer 3.4657)",
+                  dict(log_probs=torch.log(torch.tensor([0.5, 0.25], dtype=torch.float64)).requires_grad_(),
+                       returns=torch.tensor([1.0, 2.0], dtype=torch.float64)), 2),
+             Case("one step", dict(log_probs=torch.tensor([-0.3], dtype=torch.float64, requires_grad=True),
+                                   returns=torch.tensor([2.0], dtype=torch.float64)), 1)]
+    for i in range(4):
+        n = int(rng.integers(3, 20))
+        cases.append(Case(f"random episode {i + 1}", dict(
+            log_probs=torch.tensor(np.log(rng.uniform(0.05, 1, n)), dtype=torch.float64).requires_grad_(),
+            returns=torch.tensor(rng.normal(size=n), dtype=torch.float64)), n))
+    mistakes = {
+        "wrong-sign": (lambda log_probs, returns: (log_probs * returns).sum(),
+                       "the sign is wrong: the optimizer minimizes, so the loss is minus the objective."),
+        "mean": (lambda log_probs, returns: -(log_probs * returns).mean(),
+                 "this loss sums over the episode's steps (the book's convention); you took the mean."),
+        "probabilities": (lambda log_probs, returns: -(log_probs.exp() * returns).sum(),
+                          "weight the log-probabilities, not the probabilities: the gradient of log pi is the "
+                          "score function."),
+    }
+    return _grade_torch("reinforce_loss", fn, cases, losses.reinforce_loss, mistakes,
+                        "loss = -(log_probs * returns).sum().", verbose)
+
+
+def approx_kl(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(log_probs, old_log_probs) -> float``: the estimate :math:`\overline{(r - 1) - \log r}` of
+    :math:`\mathrm{KL}(\pi_\text{old} \| \pi)` that PPO logs."""
+    import torch
+
+    from rlcourse import losses
+
+    def reference(log_probs, old_log_probs):
+        return losses.ppo_clip_loss(log_probs, old_log_probs, torch.ones_like(log_probs), 0.2)[1].approx_kl
+
+    cases = [Case(c.name.split(",")[0].replace("advantages 1 and -1", ""),
+                  {k: v.detach() if hasattr(v, "detach") else v for k, v in c.inputs.items()
+                   if k in ("log_probs", "old_log_probs")}, c.size)
+             for c in _torch_cases(np.random.default_rng(6), lambda eps: {})]
+    mistakes = {
+        "log-ratio-mean": (lambda log_probs, old_log_probs: float((old_log_probs - log_probs).mean()),
+                           "the plain mean of log(old / new) is unbiased but can go negative; use the mean of "
+                           "(r - 1) - log r, which is never negative."),
+        "sign": (lambda log_probs, old_log_probs: -reference(log_probs, old_log_probs),
+                 "the sign is flipped: (r - 1) - log r is never negative."),
+    }
+    return _grade("approx_kl", fn, cases, reference, mistakes, "r = exp(log_probs - old_log_probs); "
+                  "approx_kl = mean((r - 1) - log r).", verbose=verbose)
+
+
+# --- search ----------------------------------------------------------------------------------------------------
+
+
+def _score_cases(rng, with_prior: bool) -> list[Case]:
+    base = (dict(q=0.0, prior=0.5, parent_visits=16, visits=0, c=1.5) if with_prior
+            else dict(q=0.5, parent_visits=10, visits=2, c=1.4))
+    cases = [Case("hand-worked: " + ", ".join(f"{k} {v}" for k, v in base.items())
+                  + (" (answer 3)" if with_prior else " (answer 2.0022)"), base, 1)]
+    if with_prior:
+        cases += [Case("after 15 visits (answer 0.3875)", dict(q=0.2, prior=0.5, parent_visits=16, visits=15, c=1.5), 1),
+                  Case("a root visited once", dict(q=0.0, prior=0.25, parent_visits=1, visits=0, c=2.0), 1),
+                  Case("a negative action value", dict(q=-0.6, prior=0.1, parent_visits=50, visits=9, c=1.0), 1)]
+    else:
+        cases += [Case("an unvisited child (answer inf)", dict(q=0.0, parent_visits=5, visits=0, c=1.4), 1),
+                  Case("c = 0: the action value alone", dict(q=-0.25, parent_visits=30, visits=6, c=0.0), 1)]
+    for i in range(6):
+        visits = int(rng.integers(1 if not with_prior else 0, 40))
+        parent = visits + int(rng.integers(1, 200))
+        inputs = dict(q=float(rng.uniform(-1, 1)), parent_visits=parent, visits=visits, c=float(rng.uniform(0.5, 3)))
+        if with_prior:
+            inputs = dict(q=inputs["q"], prior=float(rng.uniform(0, 1)), parent_visits=parent, visits=visits,
+                          c=inputs["c"])
+        cases.append(Case(f"random node {i + 1}", inputs, 2))
+    return cases
+
+
+def puct_score(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(q, prior, parent_visits, visits, c) -> float``:
+    :math:`Q + c\, P \sqrt{N_\text{parent}} / (1 + N)`."""
+    from rlcourse import mcts
+
+    mistakes = {
+        "no-plus-one": (lambda q, prior, parent_visits, visits, c:
+                        q + c * prior * math.sqrt(parent_visits) / visits if visits else math.inf,
+                        "the denominator is 1 + N(s, a), so that an unvisited child gets a finite bonus."),
+        "no-sqrt": (lambda q, prior, parent_visits, visits, c: q + c * prior * parent_visits / (1 + visits),
+                    "take the square root of the parent's visits: the bonus grows like sqrt(N), not N."),
+        "no-prior": (lambda q, prior, parent_visits, visits, c: q + c * math.sqrt(parent_visits) / (1 + visits),
+                     "the prior P(s, a) is missing from the bonus: it is what makes PUCT try the network's favourite "
+                     "moves first."),
+        "uct-log": (lambda q, prior, parent_visits, visits, c:
+                    q + c * prior * math.sqrt(math.log(parent_visits)) / (1 + visits) if parent_visits > 1 else q,
+                    "that is UCT's log; PUCT uses sqrt(N_parent) itself."),
+        "minus-q": (lambda q, prior, parent_visits, visits, c:
+                    -q + c * prior * math.sqrt(parent_visits) / (1 + visits),
+                    "add the action value Q: the parent picks the child that is best for the player choosing."),
+    }
+    return _grade("puct_score", fn, _score_cases(np.random.default_rng(7), True), mcts.puct_score, mistakes,
+                  "score = Q + c * P * sqrt(N_parent) / (1 + N).", verbose=verbose)
+
+
+def uct_score(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(q, parent_visits, visits, c) -> float``: :math:`Q + c \sqrt{\ln N_\text{parent} / N}`,
+    :math:`+\infty` for an unvisited child."""
+    from rlcourse import mcts
+
+    mistakes = {
+        "no-infinity": (lambda q, parent_visits, visits, c:
+                        q + c * math.sqrt(math.log(parent_visits) / max(visits, 1)),
+                        "an unvisited child must score +infinity (math.inf), so that every child is tried once."),
+        "no-log": (lambda q, parent_visits, visits, c:
+                   math.inf if visits == 0 else q + c * math.sqrt(parent_visits / visits),
+                   "UCT uses the logarithm of the parent's visits: sqrt(ln N_parent / N)."),
+        "no-sqrt": (lambda q, parent_visits, visits, c:
+                    math.inf if visits == 0 else q + c * math.log(parent_visits) / visits,
+                    "take the square root of ln N_parent / N."),
+    }
+    return _grade("uct_score", fn, _score_cases(np.random.default_rng(8), False), mcts.uct_score, mistakes,
+                  "score = Q + c * sqrt(ln N_parent / N), and inf when N = 0.", verbose=verbose)
+
+
+def _path(depth: int, seed: int | None):
+    """A path of ``depth`` nodes, fresh (``seed=None``) or with random statistics from earlier simulations."""
+    from rlcourse.mcts import Node
+
+    path = [Node(None, 1.0) for _ in range(depth)]
+    if seed is None:
+        return path
+    rng = np.random.default_rng(seed)
+    for node in path:
+        node.visits = int(rng.integers(0, 10))
+        node.value_sum = float(rng.integers(-node.visits, node.visits + 1)) if node.visits else 0.0
+    return path
+
+
+def _stats(path) -> list[dict]:
+    return [{"visits": n.visits, "value_sum": n.value_sum} for n in path]
+
+
+def mcts_backup(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(path, value)``, which updates the nodes of ``path`` (root first) in place.
+
+    ``value`` is the leaf's value to the player to move *at the leaf*; every node
+    stores ``visits`` and ``value_sum`` from the view of the player who moved *into*
+    it. So, from the leaf up: ``visits += 1``, then the sign flips, then
+    ``value_sum += value``, with the flip repeated at every level.
+    """
+    from rlcourse import mcts
+
+    _check_callable("mcts_backup", fn)
+
+    def run(f):
+        def apply(depth, value, seed):
+            path = _path(depth, seed)
+            f(path, value)
+            return np.array([[n.visits, n.value_sum] for n in path], dtype=np.float64)
+        return apply
+
+    def no_flip(path, value):
+        for node in path:
+            node.visits += 1
+            node.value_sum -= value
+
+    def flip_after(path, value):
+        for node in reversed(path):
+            node.visits += 1
+            node.value_sum += value
+            value = -value
+
+    def leaf_only(path, value):
+        path[-1].visits += 1
+        path[-1].value_sum -= value
+
+    def no_visits(path, value):
+        for node in reversed(path):
+            value = -value
+            node.value_sum += value
+
+    cases = [Case("hand-worked: root and one child, leaf value +1 (the child gets -1, the root +1)",
+                  dict(depth=2, value=1.0, seed=None), 2),
+             Case("a root alone", dict(depth=1, value=0.5, seed=None), 1),
+             Case("a draw at the leaf", dict(depth=3, value=0.0, seed=2), 3)]
+    rng = np.random.default_rng(9)
+    for i in range(5):
+        depth = int(rng.integers(2, 9))
+        cases.append(Case(f"random path {i + 1} (depth {depth})",
+                          dict(depth=depth, value=float(rng.choice([-1.0, 1.0, rng.uniform(-1, 1)])), seed=10 + i),
+                          depth))
+    mistakes = {
+        "no-sign-flip": (run(no_flip), "the sign must flip at every level: the players alternate, so a good "
+                                       "position for one is bad for the other."),
+        "flip-after-adding": (run(flip_after), "flip the sign before adding at the leaf: value is from the view of "
+                                               "the player to move at the leaf, but the leaf's statistics are "
+                                               "from the view of the player who moved into it."),
+        "leaf-only": (run(leaf_only), "update every node on the path, from the leaf up to the root."),
+        "no-visits": (run(no_visits), "add 1 to the visit count of every node on the path."),
+    }
+
+    def reference(path, value):
+        mcts.backup(path, value)
+
+    verdict = _grade("mcts_backup", run(fn), cases, run(reference), mistakes,
+                     "for each node from the leaf up: visits += 1; value = -value; value_sum += value.",
+                     convert=lambda v: v if isinstance(v, str) else np.asarray(v, dtype=np.float64), verbose=False)
+    if verdict.failure is not None:
+        depth, value, seed = (verdict.failure.inputs[k] for k in ("depth", "value", "seed"))
+        verdict.failure.inputs = {"path (root first), before": _stats(_path(depth, seed)),
+                                  "value": value}
+        to_stats = (lambda a: a if isinstance(a, str) else
+                    [{"visits": int(v), "value_sum": float(s)} for v, s in a])
+        verdict.failure.expected, verdict.failure.actual = (to_stats(verdict.failure.expected),
+                                                            to_stats(verdict.failure.actual))
+    if verbose:
+        print(verdict)
+    return verdict
+
+
+def visit_policy(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(counts, temperature) -> pi``: :math:`\pi(a) \propto N(a)^{1/\tau}`; at :math:`\tau = 0`, all the
+    probability on the most visited move (shared equally between ties)."""
+
+    def reference(counts, temperature):
+        counts = np.asarray(counts, dtype=np.float64)
+        if temperature == 0:
+            best = counts == counts.max()
+            return best / best.sum()
+        scaled = counts ** (1.0 / temperature)
+        return scaled / scaled.sum()
+
+    rng = np.random.default_rng(11)
+    cases = [Case("hand-worked: counts 1, 3 at temperature 1 (answer 0.25, 0.75)",
+                  dict(counts=[1, 3], temperature=1.0), 2),
+             Case("temperature 0: the most visited", dict(counts=[2, 7, 1], temperature=0.0), 3),
+             Case("temperature 0 with a tie", dict(counts=[5, 0, 5], temperature=0.0), 3),
+             Case("temperature 0.5 sharpens", dict(counts=[1, 2, 3], temperature=0.5), 3),
+             Case("an illegal move with no visits", dict(counts=[0, 4, 6, 0], temperature=1.0), 4)]
+    for i in range(4):
+        n = int(rng.integers(3, 10))
+        cases.append(Case(f"random counts {i + 1}", dict(counts=rng.integers(0, 50, n).tolist(),
+                                                          temperature=float(rng.choice([0.25, 1.0, 2.0]))), n))
+    mistakes = {
+        "power-tau": (lambda counts, temperature: reference(counts, 1 / temperature) if temperature else
+                      reference(counts, 0), "the exponent is 1 / temperature, not temperature."),
+        "no-normalize": (lambda counts, temperature: np.asarray(counts, float) ** (1 / temperature)
+                         if temperature else (np.asarray(counts) == max(counts)).astype(float),
+                         "divide by the sum, so that the probabilities add up to 1."),
+    }
+    return _grade("visit_policy", fn, cases, reference, mistakes,
+                  "pi = N ** (1 / tau) / sum(N ** (1 / tau)); at tau = 0, one-hot on the argmax (ties shared).",
+                  verbose=verbose)
+
+
+def alphazero_loss(fn: Callable, verbose: bool = True) -> Verdict:
+    r"""Check ``fn(logits, values, pi, z) -> loss``: :math:`\overline{(z - v)^2} - \overline{\boldsymbol\pi^\top
+    \log \operatorname{softmax}(\text{logits})}`; ``logits`` and ``pi`` ``(B, A)``, ``values`` and ``z`` ``(B,)``.
+
+    Compares the loss and its gradient with respect to the logits.
+    """
+    import torch
+
+    _check_callable("alphazero_loss", fn)
+
+    def reference(logits, values, pi, z):
+        return ((z - values) ** 2).mean() - (pi * torch.log_softmax(logits, -1)).sum(-1).mean()
+
+    def loss_and_grad(f):
+        def run(logits, values, pi, z):
+            out = f(logits, values, pi, z)
+            return _az_grad(out, logits, values)
+        return run
+
+    rng = np.random.default_rng(12)
+
+    def case(name, logits, values, pi, z):
+        return Case(name, dict(logits=torch.tensor(logits, dtype=torch.float64).requires_grad_(),
+                               values=torch.tensor(values, dtype=torch.float64).requires_grad_(),
+                               pi=torch.tensor(pi, dtype=torch.float64), z=torch.tensor(z, dtype=torch.float64)),
+                    len(values))
+
+    cases = [case("hand-worked: uniform logits over 2 moves, v = 0, z = 1 (answer 1 + log 2)", [[0.0, 0.0]], [0.0],
+                  [[1.0, 0.0]], [1.0])]
+    for i in range(4):
+        b, a = int(rng.integers(2, 8)), int(rng.integers(2, 8))
+        pi = rng.dirichlet(np.ones(a), size=b)
+        cases.append(case(f"random batch {i + 1}", rng.normal(size=(b, a)), np.tanh(rng.normal(size=b)), pi,
+                          rng.choice([-1.0, 0.0, 1.0], size=b)))
+    mistakes = {
+        "softmax-not-log": (lambda logits, values, pi, z: ((z - values) ** 2).mean()
+                            - (pi * torch.softmax(logits, -1)).sum(-1).mean(),
+                            "the policy term is a cross-entropy: use log_softmax of the logits."),
+        "plus-cross-entropy": (lambda logits, values, pi, z: ((z - values) ** 2).mean()
+                               + (pi * torch.log_softmax(logits, -1)).sum(-1).mean(),
+                               "the policy term is minus pi . log p (a cross-entropy is positive)."),
+        "value-only": (lambda logits, values, pi, z: ((z - values) ** 2).mean() + 0 * logits.sum(),
+                       "the policy term is missing: add -sum(pi * log_softmax(logits)) averaged over the batch."),
+    }
+    return _grade("alphazero_loss", loss_and_grad(fn), cases, loss_and_grad(reference),
+                  {k: (loss_and_grad(w), h) for k, (w, h) in mistakes.items()},
+                  "loss = mean((z - v)^2) - mean(sum(pi * log_softmax(logits), -1)).", convert=lambda v: v,
+                  verbose=verbose)
+
+
+def _az_grad(value, logits, values):
+    import torch
+
+    if not isinstance(value, torch.Tensor) or value.numel() != 1 or not value.requires_grad:
+        raise TypeError("the loss must be a one-element torch tensor with a gradient (no .item() or .detach())")
+    grads = torch.autograd.grad(value, (logits, values), allow_unused=True)
+    parts = [g if g is not None else torch.zeros_like(x) for g, x in zip(grads, (logits, values))]
+    return np.concatenate([[value.item()], parts[0].numpy().ravel(), parts[1].numpy().ravel()])

@@ -1,0 +1,252 @@
+"""The autograders: a right answer passes; each planted mistake fails with the hint meant for it.
+
+The planted mistakes are written as a learner would write them (plain loops), not
+as the checkers' own models of the mistakes.
+"""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from rlcourse import check
+from rlcourse.mcts import Node
+
+
+def grade(checker, fn):
+    return checker(fn, verbose=False)
+
+
+# --- discounted returns ---
+
+
+def returns_loop(rewards, gamma, off_by_one=False, forward=False):
+    out = []
+    if forward:
+        total = 0.0
+        for k, r in enumerate(rewards):
+            total += gamma ** k * r
+            out.append(total)
+        return out
+    running = 0.0
+    for t in reversed(range(len(rewards))):
+        if off_by_one:
+            out.append(running)  # appended before adding r_t: R_t misses its own reward
+            running = rewards[t] + gamma * running
+        else:
+            running = rewards[t] + gamma * running
+            out.append(running)
+    return out[::-1]
+
+
+def test_discounted_returns_reference_and_a_loop_pass():
+    from rlcourse.returns import discounted_returns
+
+    assert grade(check.discounted_returns, discounted_returns)
+    verdict = grade(check.discounted_returns, returns_loop)
+    assert verdict and verdict.passed == verdict.total >= 10
+
+
+@pytest.mark.parametrize("mistake, key", [
+    (lambda r, g: returns_loop(r, g, off_by_one=True), "off-by-one"),
+    (lambda r, g: returns_loop(r, g, forward=True), "forward"),
+    (lambda r, g: returns_loop(r, g)[::-1], "reversed"),
+    (lambda r, g: returns_loop(r, 1.0), "no-discount"),
+])
+def test_discounted_returns_planted_mistakes(mistake, key):
+    verdict = grade(check.discounted_returns, lambda rewards, gamma: mistake(rewards, gamma))
+    assert not verdict and verdict.failure.mistake == key
+    assert verdict.failure.hint and verdict.passed < verdict.total
+
+
+def test_the_smallest_failing_case_is_shown_with_both_values(capsys):
+    verdict = check.discounted_returns(lambda rewards, gamma: returns_loop(rewards, gamma, off_by_one=True))
+    text = capsys.readouterr().out
+    assert verdict.failure.case == "a single step"  # the one-reward episode is the smallest case
+    assert "expected: [2.]" in text and "got:      [0.]" in text and "off by one" in text
+
+
+def test_an_error_in_the_learners_code_is_reported_not_raised():
+    verdict = grade(check.discounted_returns, lambda rewards, gamma: 1 / 0)
+    assert not verdict and "ZeroDivisionError" in verdict.failure.hint
+
+
+def test_a_wrong_shape_is_named():
+    verdict = grade(check.discounted_returns, lambda rewards, gamma: [0.0])
+    assert not verdict and "shape" in verdict.failure.hint
+
+
+def test_passing_something_else_than_a_function_is_a_clear_error():
+    with pytest.raises(TypeError, match="your function itself"):
+        check.discounted_returns([1.0, 2.0])
+
+
+# --- GAE ---
+
+
+def gae_loop(rewards, values, next_values, terminated, truncated, gamma, lam, mask_terminal=True,
+             truncation_is_death=False, cut_at_end=True):
+    advantages = [0.0] * len(rewards)
+    carry = 0.0
+    for t in reversed(range(len(rewards))):
+        dead = terminated[t] or (truncation_is_death and truncated[t])
+        bootstrap = 0.0 if (dead and mask_terminal) else next_values[t]
+        delta = rewards[t] + gamma * bootstrap - values[t]
+        if cut_at_end and (terminated[t] or truncated[t]):
+            carry = 0.0
+        carry = delta + gamma * lam * carry
+        advantages[t] = carry
+    return advantages
+
+
+def test_gae_reference_and_a_loop_pass():
+    assert grade(check.gae, gae_loop)
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    (dict(mask_terminal=False), "forgotten-terminal-mask"),
+    (dict(truncation_is_death=True), "truncation-as-termination"),
+    (dict(cut_at_end=False), "leak-across-episodes"),
+])
+def test_gae_planted_mistakes(kwargs, key):
+    verdict = grade(check.gae, lambda *args: gae_loop(*args, **kwargs))
+    assert not verdict and verdict.failure.mistake == key, verdict
+
+
+def test_td_errors():
+    def deltas(rewards, values, next_values, terminated, truncated, gamma, forget=False):
+        return [r + gamma * (0.0 if d and not forget else nv) - v
+                for r, v, nv, d in zip(rewards, values, next_values, terminated)]
+
+    assert grade(check.td_errors, deltas)
+    verdict = grade(check.td_errors, lambda *a: deltas(*a, forget=True))
+    assert verdict.failure.mistake == "forgotten-terminal-mask"
+
+
+# --- losses ---
+
+
+def clip_loss(log_probs, old_log_probs, advantages, clip_eps, sign=-1, pick=torch.min):
+    ratio = torch.exp(log_probs - old_log_probs)
+    return sign * pick(ratio * advantages, torch.clamp(ratio, 1 - clip_eps, 1 + clip_eps) * advantages).mean()
+
+
+def test_ppo_clip_loss_reference_and_own_version_pass():
+    from rlcourse.losses import ppo_clip_loss
+
+    assert grade(check.ppo_clip_loss, lambda *a: ppo_clip_loss(*a)[0])
+    assert grade(check.ppo_clip_loss, clip_loss)
+
+
+@pytest.mark.parametrize("kwargs, key", [(dict(sign=+1), "wrong-sign"), (dict(pick=torch.max), "max-instead-of-min")])
+def test_ppo_clip_loss_planted_mistakes(kwargs, key):
+    verdict = grade(check.ppo_clip_loss, lambda *a: clip_loss(*a, **kwargs))
+    assert not verdict and verdict.failure.mistake == key
+
+
+def test_a_detached_loss_is_caught():
+    verdict = grade(check.ppo_clip_loss, lambda *a: clip_loss(*a).detach())
+    assert not verdict and "no gradient" in verdict.failure.hint
+
+
+def test_reinforce_loss():
+    assert grade(check.reinforce_loss, lambda log_probs, returns: -(log_probs * returns).sum())
+    verdict = grade(check.reinforce_loss, lambda log_probs, returns: (log_probs * returns).sum())
+    assert verdict.failure.mistake == "wrong-sign"
+
+
+def test_approx_kl():
+    def kl(log_probs, old_log_probs):
+        r = torch.exp(log_probs - old_log_probs)
+        return ((r - 1) - torch.log(r)).mean().item()
+
+    assert grade(check.approx_kl, kl)
+    assert grade(check.approx_kl, lambda lp, old: (old - lp).mean().item()).failure.mistake == "log-ratio-mean"
+
+
+def test_alphazero_loss():
+    def loss(logits, values, pi, z, log=True):
+        logp = torch.log_softmax(logits, dim=1) if log else torch.softmax(logits, dim=1)
+        return torch.mean((z - values) ** 2) - torch.mean(torch.sum(pi * logp, dim=1))
+
+    assert grade(check.alphazero_loss, loss)
+    assert grade(check.alphazero_loss, lambda *a: loss(*a, log=False)).failure.mistake == "softmax-not-log"
+
+
+# --- search ---
+
+
+def test_puct_score():
+    from rlcourse.mcts import puct_score
+
+    assert grade(check.puct_score, puct_score)
+    assert grade(check.puct_score, lambda q, prior, parent_visits, visits, c:
+                 q + c * prior * math.sqrt(parent_visits) / (1 + visits))
+    verdict = grade(check.puct_score, lambda q, prior, parent_visits, visits, c:
+                    q + c * prior * parent_visits ** 0.5 / max(visits, 1e-12))
+    assert not verdict and verdict.failure.mistake == "no-plus-one"
+    verdict = grade(check.puct_score, lambda q, prior, parent_visits, visits, c:  # raises at visits 0
+                    q + c * prior * math.sqrt(parent_visits) / visits)
+    assert not verdict and verdict.failure.mistake == "no-plus-one"
+    verdict = grade(check.puct_score, lambda q, prior, parent_visits, visits, c:
+                    q + c * math.sqrt(parent_visits) / (1 + visits))
+    assert verdict.failure.mistake == "no-prior"
+
+
+def test_uct_score():
+    def uct(q, parent_visits, visits, c):
+        if visits == 0:
+            return float("inf")
+        return q + c * math.sqrt(math.log(parent_visits) / visits)
+
+    assert grade(check.uct_score, uct)
+    assert grade(check.uct_score, lambda q, n, v, c: uct(q, n, max(v, 1), c)).failure.mistake == "no-infinity"
+
+
+def backup_loop(path, value, flip=True):
+    for node in path[::-1]:
+        node.visits += 1
+        if flip:
+            value = -value
+            node.value_sum += value
+        else:
+            node.value_sum -= value
+
+
+def test_mcts_backup():
+    assert grade(check.mcts_backup, backup_loop)
+    verdict = grade(check.mcts_backup, lambda path, value: backup_loop(path, value, flip=False))
+    assert not verdict and verdict.failure.mistake == "no-sign-flip"
+    assert verdict.failure.case.startswith("hand-worked")  # a root alone cannot tell: its flip is its own
+    assert isinstance(verdict.failure.expected, list) and "visits" in verdict.failure.expected[0]
+
+
+def test_mcts_backup_hand_worked_case_matches_the_docstring():
+    root, child = Node(None), Node(None)
+    backup_loop([root, child], 1.0)
+    assert (child.value_sum, root.value_sum) == (-1.0, 1.0)
+
+
+def test_visit_policy():
+    def pi(counts, temperature):
+        counts = np.asarray(counts, dtype=float)
+        if temperature == 0:
+            best = (counts == counts.max()).astype(float)
+            return best / best.sum()
+        p = counts ** (1 / temperature)
+        return p / p.sum()
+
+    assert grade(check.visit_policy, pi)
+    verdict = grade(check.visit_policy, lambda c, t: pi(c, 1 / t) if t else pi(c, 0))
+    assert verdict.failure.mistake == "power-tau"
+
+
+def test_shaping_reward():
+    def shaping(phi_s, phi_next, gamma, terminated, forget_terminal=False):
+        return [gamma * (0.0 if d and not forget_terminal else pn) - ps
+                for ps, pn, d in zip(phi_s, phi_next, terminated)]
+
+    assert grade(check.shaping_reward, shaping)
+    verdict = grade(check.shaping_reward, lambda *a: shaping(*a, forget_terminal=True))
+    assert verdict.failure.mistake == "terminal-potential"
