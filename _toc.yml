@@ -13,6 +13,7 @@ parts:
   - caption: Search and self-play
     chapters:
       - file: book/mcts
+      - file: book/selfplay
   - caption: Reference
     chapters:
       - file: book/references

@@ -48,9 +48,9 @@ from rlcourse.games import Game, make_game
 from rlcourse.games.base import State
 from rlcourse.losses import reinforce_loss
 from rlcourse.mcts import MCTS, RandomPlayouts
-from rlcourse.nets import PolicyValueNet
+from rlcourse.nets import PolicyValueNet, flush_denormals
 
-__all__ = ["Config", "Result", "PolicyGames", "move_probabilities", "play_policy_games", "value_targets",
+__all__ = ["Config", "Result", "PolicyGames", "make_net", "move_probabilities", "play_policy_games", "value_targets",
            "train_policy", "train_value", "train", "MixedEvaluator", "AlphaGoPlayer", "PolicyPlayer"]
 
 
@@ -66,11 +66,11 @@ class Config:
     """REINFORCE iterations of the policy network."""
     games_per_iteration: int = 128
     """Games per REINFORCE iteration, half as first player."""
-    snapshot_every: int = 20
+    snapshot_every: int = 10
     """:math:`K`: the policy's weights join the opponent pool every K iterations."""
     policy_lr: float = 1e-3
     """Adam's learning rate for the policy network."""
-    entropy_coef: float = 0.02
+    entropy_coef: float = 0.1
     r"""Weight :math:`\beta` of an entropy bonus :math:`\beta\, \mathcal{H}[p_\rho(\cdot \mid s)]` (an addition to
     AlphaGo's recipe): without it the policy soon plays one fixed game against itself, and the value network then
     has nothing to learn from."""
@@ -105,7 +105,8 @@ class Config:
                               f"{self.value_games} games")
 
 
-def _make_net(game: Game, config: Config, seed: int) -> PolicyValueNet:
+def make_net(game: Game, config: Config, seed: int) -> PolicyValueNet:
+    """A fresh network of the configured size, its weights drawn from ``seed``."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         return PolicyValueNet(game.rows, game.cols, game.n_actions, config.channels, config.blocks)
@@ -120,6 +121,7 @@ def _clone(net: PolicyValueNet) -> PolicyValueNet:
 @torch.no_grad()
 def move_probabilities(net: PolicyValueNet | None, game: Game, states: list[State]) -> np.ndarray:
     """:math:`p(a \\mid s)` over legal moves, ``(B, n_actions)``; ``net=None`` is the uniformly random player."""
+    flush_denormals()
     mask = np.stack([game.legal_mask(s) for s in states])
     if net is None:
         return mask / mask.sum(1, keepdims=True)
@@ -236,9 +238,10 @@ class Result:
 def train_policy(config: Config, callback: Callable[[dict], None] | None = None) -> Result:
     """REINFORCE against a pool of snapshots; returns a :class:`Result` without a value network."""
     start = time.perf_counter()
+    flush_denormals()
     game = make_game(config.game)
     rng = np.random.default_rng(config.seed)
-    policy = _make_net(game, config, config.seed)
+    policy = make_net(game, config, config.seed)
     optimizer = torch.optim.Adam([p for name, p in policy.named_parameters() if not name.startswith("value_head")],
                                  lr=config.policy_lr)
     pool = [_clone(policy)]
@@ -281,6 +284,7 @@ def train_value(config: Config, policy: PolicyValueNet, rng: np.random.Generator
     squared error on a minibatch of training positions and on the positions of the
     held-out games (never trained on).
     """
+    flush_denormals()
     game = make_game(config.game)
     rng = rng if rng is not None else np.random.default_rng(config.seed + 1)
     games = play_policy_games(game, policy, [policy] * config.value_games, rng)
@@ -288,7 +292,7 @@ def train_value(config: Config, policy: PolicyValueNet, rng: np.random.Generator
     held_out = ids >= config.value_games - round(config.value_games * config.holdout)
     train_x, train_z = torch.as_tensor(planes[~held_out]), torch.as_tensor(zs[~held_out])
     test_x, test_z = torch.as_tensor(planes[held_out]), torch.as_tensor(zs[held_out])
-    value = _make_net(game, config, config.seed + 1)
+    value = make_net(game, config, config.seed + 1)
     optimizer = torch.optim.Adam([p for name, p in value.named_parameters() if not name.startswith("policy_head")],
                                  lr=config.value_lr)
     curve = []
@@ -326,14 +330,21 @@ class MixedEvaluator:
     (AlphaGo used 0.5). The playout is skipped when its weight is 0, the network when its is.
     """
 
-    def __init__(self, game: Game, policy_net: PolicyValueNet, value_net: PolicyValueNet, mix: float = 0.5):
+    def __init__(self, game: Game, policy_net: PolicyValueNet, value_net: PolicyValueNet, mix: float = 0.5,
+                 prior_temperature: float = 1.0):
         check_unit_interval("mix", mix)
+        if not prior_temperature > 0:
+            raise ConfigError(f"prior_temperature must be positive, got {prior_temperature}")
         self.game, self.policy_net, self.value_net, self.mix = game, policy_net.eval(), value_net.eval(), mix
+        self.prior_temperature = prior_temperature
         self.playouts = RandomPlayouts(game)
 
     @torch.no_grad()
     def __call__(self, state: State, rng: np.random.Generator) -> tuple[np.ndarray, float]:
         priors = move_probabilities(self.policy_net, self.game, [state])[0]
+        if self.prior_temperature != 1.0:
+            priors = priors ** (1.0 / self.prior_temperature)
+            priors /= priors.sum()
         value = 0.0
         if self.mix < 1:
             value += (1 - self.mix) * float(self.value_net(torch.as_tensor(self.game.canonical(state))[None])[1])
@@ -346,13 +357,14 @@ class AlphaGoPlayer:
     """Plays the most visited move of a PUCT search with a :class:`MixedEvaluator`."""
 
     def __init__(self, policy_net: PolicyValueNet, value_net: PolicyValueNet, simulations: int = 64,
-                 mix: float = 0.5, c_puct: float = 5.0, name: str | None = None):
+                 mix: float = 0.5, c_puct: float = 1.5, prior_temperature: float = 1.0, name: str | None = None):
         self.policy_net, self.value_net, self.simulations, self.mix, self.c_puct = (
             policy_net, value_net, simulations, mix, c_puct)
+        self.prior_temperature = prior_temperature
         self.name = name or f"alphago:{simulations}:mix={mix}"
 
     def act(self, game: Game, state: State, rng: np.random.Generator) -> int:
-        evaluator = MixedEvaluator(game, self.policy_net, self.value_net, self.mix)
+        evaluator = MixedEvaluator(game, self.policy_net, self.value_net, self.mix, self.prior_temperature)
         counts = MCTS(game, evaluator, self.simulations, self.c_puct, "puct", rng=rng).search(state)
         return int(rng.choice(np.flatnonzero(counts == counts.max())))
 

@@ -39,9 +39,10 @@ from rlcourse.errors import ConfigError
 from rlcourse.games import Game, make_game
 from rlcourse.games.base import State
 from rlcourse.mcts import MCTS, terminal_value
-from rlcourse.nets import PolicyValueNet
+from rlcourse.nets import PolicyValueNet, flush_denormals
 
-__all__ = ["Config", "PRESETS", "Result", "make_net", "evaluate_states", "play_games", "AlphaZeroPlayer", "train"]
+__all__ = ["Config", "PRESETS", "Result", "make_net", "evaluate_states", "play_games", "match_player", "AlphaZeroPlayer",
+           "train"]
 
 
 @dataclass
@@ -118,7 +119,11 @@ def make_net(game: Game, config: Config, seed: int | None = None) -> PolicyValue
 
 @torch.no_grad()
 def evaluate_states(net: PolicyValueNet, game: Game, states: list[State]) -> tuple[np.ndarray, np.ndarray]:
-    """Priors over legal moves ``(B, n_actions)`` and values to the mover ``(B,)``, in one forward pass."""
+    """Priors over legal moves ``(B, n_actions)`` and values to the mover ``(B,)``, in one forward pass.
+
+    Denormal floats are flushed to zero on this thread (see :func:`rlcourse.nets.flush_denormals`).
+    """
+    flush_denormals()
     planes = torch.as_tensor(np.stack([game.canonical(s) for s in states]))
     logits, values = net(planes)
     mask = torch.as_tensor(np.stack([game.legal_mask(s) for s in states]))
@@ -136,10 +141,11 @@ def play_games(game: Game, nets: dict[int, PolicyValueNet], n_games: int, simula
                temperature_moves: int = 0, first: list[int] | None = None, record: bool = False):
     """Play ``n_games`` games at once, every move chosen by a PUCT search, leaves evaluated in batches.
 
-    ``nets`` maps a player (+1 moves first, -1 second) to the network searching for it;
-    ``first[i]`` (default all +1) says which network's player opens game ``i``, so an
-    arena can alternate. Returns the winners (+1/-1/0 in the board's colours) and, if
-    ``record``, the training examples ``(planes, pi, z)`` as arrays.
+    ``nets`` maps a player (+1 moves first, -1 second) to the network searching for it,
+    or to any player object with ``act(game, state, rng)`` (e.g. alpha-beta), which then
+    moves without a network search; ``first[i]`` (default all +1) says which key's player
+    opens game ``i``, so an arena can alternate. Returns the winners (+1/-1/0: which key
+    won) and, if ``record``, the training examples ``(planes, pi, z)`` as arrays.
     """
     first = first or [1] * n_games
     states = [game.initial_state() for _ in range(n_games)]
@@ -150,7 +156,11 @@ def play_games(game: Game, nets: dict[int, PolicyValueNet], n_games: int, simula
         active = [i for i, s in enumerate(states) if s.winner is None]
         if not active:
             break
-        owner = {i: nets[colour[i] * states[i].player] for i in active}  # whose network moves in game i
+        owner = {i: nets[colour[i] * states[i].player] for i in active}  # who moves in game i
+        for i in [i for i in active if not isinstance(owner[i], PolicyValueNet)]:  # a player without a network
+            states[i] = game.next_state(states[i], owner[i].act(game, states[i], rng))
+            del owner[i]
+        active = list(owner)
         for net in {id(n): n for n in owner.values()}.values():
             games_here = [i for i in active if owner[i] is net]
             priors, _ = evaluate_states(net, game, [states[i] for i in games_here])
@@ -218,6 +228,18 @@ def match(game: Game, net_a: PolicyValueNet, net_b: PolicyValueNet, games: int, 
     return sum(w == 1 for w in winners), sum(w == 0 for w in winners), sum(w == -1 for w in winners)
 
 
+def match_player(game: Game, net: PolicyValueNet, opponent, games: int, simulations: int, seed: int = 0,
+                 c_puct: float = 1.5):
+    """:class:`rlcourse.arena.ArenaResult` of ``net`` (PUCT, no noise, most visited move) against a player
+    object, the network opening the even-numbered games: the network's searches of all games run together."""
+    from rlcourse.arena import ArenaResult
+
+    first = [1 if i % 2 == 0 else -1 for i in range(games)]
+    winners, _ = play_games(game, {1: net, -1: opponent}, games, simulations, np.random.default_rng(seed), c_puct,
+                            first=first)
+    return ArenaResult(sum(w == 1 for w in winners), sum(w == 0 for w in winners), sum(w == -1 for w in winners))
+
+
 class AlphaZeroPlayer:
     """Plays the most visited move of a PUCT search guided by a network (no noise): for the arena."""
 
@@ -254,6 +276,7 @@ class Result:
 def train(config: Config, callback: Callable[[Result], None] | None = None) -> Result:
     """Run AlphaZero self-play; returns the best network found (the one that passed the last gate)."""
     start = time.perf_counter()
+    flush_denormals()
     game = make_game(config.game)
     best = make_net(game, config)
     candidate = make_net(game, config)

@@ -30,7 +30,7 @@ from torch import nn
 
 from rlcourse.errors import ConfigError
 
-__all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "PolicyValueNet",
+__all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "PolicyValueNet", "flush_denormals",
            "check_hidden"]
 
 
@@ -320,6 +320,18 @@ class ActorCritic(nn.Module):
         """The distribution's mode: argmax for discrete actions, the mean for Gaussians."""
         out = self.actor(self._features(torch.as_tensor(obs, dtype=torch.float32)))
         return out.numpy() if self.continuous else out.argmax(-1).numpy()
+
+
+def flush_denormals() -> None:
+    """Treat denormal floats (below about 1.2e-38) as zero in this thread's CPU arithmetic.
+
+    Under weight decay, the weights into a ReLU channel that never fires shrink
+    towards zero until they are denormal, and x86 CPUs compute with denormals tens
+    of times slower: a Connect Four network's forward pass went from 2.6 ms to 67 ms
+    after a few iterations of training. Flushing them changes no result that matters
+    (they are smaller than any weight that has an effect).
+    """
+    torch.set_flush_denormal(True)
 
 
 class PolicyValueNet(nn.Module):
