@@ -171,7 +171,7 @@ def _train_alphazero(args) -> dict:
     from tqdm.auto import tqdm
 
     from rlcourse import alphazero
-    from rlcourse.arena import arena, make_player
+    from rlcourse.arena import make_player
     from rlcourse.checkpoints import save
     from rlcourse.games import make_game
 
@@ -195,12 +195,13 @@ def _train_alphazero(args) -> dict:
         bar.close()
     game = make_game(args.game)
     opponent = "minimax" if args.game == "tictactoe" else "alphabeta:4"
-    final = arena(game, alphazero.AlphaZeroPlayer(result.net, 128), make_player(opponent, game),
-                  games=args.eval_games, seed=args.seed + 1)
+    final = alphazero.match_player(game, result.net, make_player(opponent, game), games=args.eval_games,
+                                   simulations=128, seed=args.seed + 1)
     summary = {**result.summary(), "final_eval": {"opponent": opponent, **final.as_dict()}}
     save(out / "policy.pt", result.net, algo="alphazero", env_id=args.game,
          config={k: (list(v) if isinstance(v, tuple) else v) for k, v in summary["config"].items()},
-         extra={"games_played": result.games_played, "wall_s": result.wall_s, "final_eval": final.as_dict()})
+         extra={"games_played": result.games_played, "wall_s": result.wall_s, "final_eval": final.as_dict(),
+                "iterations": result.iterations})
     with open(out / "iterations.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(result.iterations[0]))
         writer.writeheader()
