@@ -15,7 +15,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-__all__ = ["smooth", "plot_learning_curve", "plot_median_band", "learning_curve_figure", "record_episode_gif"]
+__all__ = ["smooth", "plot_learning_curve", "plot_median_band", "learning_curve_figure", "record_episode_gif",
+           "board_image", "record_game_gif", "draw_search_tree"]
 
 
 def smooth(y: Sequence[float], window: int = 10) -> np.ndarray:
@@ -113,3 +114,90 @@ def record_episode_gif(env_id: str, act: Callable[[np.ndarray], int], path, seed
     images = [im.resize((width, height)).convert("P", palette=Image.Palette.ADAPTIVE, colors=32) for im in images]
     images[0].save(pathlib.Path(path), save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
     return {"return": total, "steps": steps, "frames": len(images)}
+
+
+def board_image(game, state, cell: int = 48):
+    """A PIL image of a board position: Connect Four's blue frame with red (first player) and yellow discs,
+    or a tic-tac-toe grid with X (first player) and O. The last stone is not marked."""
+    from PIL import Image, ImageDraw
+
+    rows, cols = state.board.shape
+    image = Image.new("RGB", (cols * cell, rows * cell), "white")
+    draw = ImageDraw.Draw(image)
+    pad = max(cell // 8, 2)
+    if game.name == "connect4":
+        draw.rectangle([0, 0, cols * cell, rows * cell], fill=(30, 80, 200))
+        colours = {1: (220, 40, 40), -1: (245, 205, 40), 0: (255, 255, 255)}
+        for r in range(rows):
+            for c in range(cols):
+                box = [c * cell + pad, r * cell + pad, (c + 1) * cell - pad, (r + 1) * cell - pad]
+                draw.ellipse(box, fill=colours[int(state.board[r, c])])
+        return image
+    width = max(cell // 16, 2)
+    for k in range(1, rows):
+        draw.line([0, k * cell, cols * cell, k * cell], fill="black", width=width)
+    for k in range(1, cols):
+        draw.line([k * cell, 0, k * cell, rows * cell], fill="black", width=width)
+    for r in range(rows):
+        for c in range(cols):
+            x0, y0, x1, y1 = c * cell + 2 * pad, r * cell + 2 * pad, (c + 1) * cell - 2 * pad, (r + 1) * cell - 2 * pad
+            if state.board[r, c] == 1:
+                draw.line([x0, y0, x1, y1], fill=(200, 30, 30), width=2 * width)
+                draw.line([x0, y1, x1, y0], fill=(200, 30, 30), width=2 * width)
+            elif state.board[r, c] == -1:
+                draw.ellipse([x0, y0, x1, y1], outline=(30, 60, 200), width=2 * width)
+    return image
+
+
+def record_game_gif(game, states: Sequence, path, cell: int = 48, seconds_per_move: float = 0.6,
+                    hold_end: float = 2.0) -> pathlib.Path:
+    """Save the positions ``states`` of one game (initial position first) as an animated GIF; the final
+    position stays on screen for ``hold_end`` seconds."""
+    images = [board_image(game, s, cell).convert("P", palette=0, colors=16) for s in states]
+    durations = [round(1000 * seconds_per_move)] * (len(images) - 1) + [round(1000 * hold_end)]
+    path = pathlib.Path(path)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0)
+    return path
+
+
+def draw_search_tree(ax: Axes, root, max_depth: int = 2, min_visits: int = 1, label=None) -> Axes:
+    """Draw an MCTS tree (``root``: a :class:`rlcourse.mcts.Node`) down to ``max_depth``, children with at least
+    ``min_visits`` visits. Each node shows its visit count N; each edge its move and mean value Q (from the view
+    of the player who made the move). ``label(action) -> str`` names the moves (default: the action number)."""
+    label = label or str
+    positions, edges, texts = {}, [], []
+    next_x = [0.0]
+
+    def place(node, depth, key):  # leaves left to right; a parent centred over its children (iterative)
+        stack = [(node, depth, key, False)]
+        while stack:
+            n, d, k, done = stack.pop()
+            kids = [] if d == max_depth or not n.children else [
+                (a, c) for a, c in sorted(n.children.items()) if c.visits >= min_visits]
+            if not kids:
+                positions[k] = (next_x[0], -d)
+                next_x[0] += 1.0
+            elif done:
+                xs = [positions[k + (a,)][0] for a, _ in kids]
+                positions[k] = ((min(xs) + max(xs)) / 2, -d)
+            else:
+                stack.append((n, d, k, True))
+                for a, c in reversed(kids):
+                    edges.append((k, k + (a,), a, c))
+                    stack.append((c, d + 1, k + (a,), False))
+
+    place(root, 0, ())
+    nodes = {(): root}
+    for parent, child, _, node in edges:
+        nodes[child] = node
+    for parent, child, a, node in edges:
+        (x0, y0), (x1, y1) = positions[parent], positions[child]
+        ax.plot([x0, x1], [y0, y1], color="0.6", lw=0.8 + 2.5 * node.visits / max(root.visits, 1), zorder=1)
+        ax.text(x1, y1 + 0.38, f"{label(a)}\nQ={node.q:+.2f}", fontsize=6, ha="center",
+                va="center", bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85), zorder=3)
+    for key, (x, y) in positions.items():
+        ax.scatter([x], [y], s=260, color="tab:blue" if len(key) % 2 == 0 else "tab:orange", zorder=2)
+        ax.text(x, y, str(nodes[key].visits), fontsize=7, ha="center", va="center", color="white", zorder=4)
+    ax.set_axis_off()
+    ax.margins(0.05, 0.15)
+    return ax

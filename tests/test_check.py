@@ -250,3 +250,31 @@ def test_shaping_reward():
     assert grade(check.shaping_reward, shaping)
     verdict = grade(check.shaping_reward, lambda *a: shaping(*a, forget_terminal=True))
     assert verdict.failure.mistake == "terminal-potential"
+
+
+def test_four_in_a_row():
+    from rlcourse.games import ConnectFour
+
+    game = ConnectFour()
+    assert grade(check.four_in_a_row, game._wins_through)
+
+    def flat_scan(board, row, col):  # a learner's version over the flattened board: wraps around the edges
+        cells, player, i = board.ravel(), board[row, col], row * 7 + col
+        for step in (1, 7, 8, 6):
+            count = 1
+            for sign in (1, -1):
+                j = i + sign * step
+                while 0 <= j < 42 and cells[j] == player:
+                    count, j = count + 1, j + sign * step
+            if count >= 4:
+                return True
+        return False
+
+    verdict = grade(check.four_in_a_row, flat_scan)
+    assert not verdict and "wrap" in verdict.failure.case
+
+
+def test_mirror():
+    assert grade(check.mirror, lambda planes, pi: (planes[:, :, ::-1], pi[::-1]))
+    verdict = grade(check.mirror, lambda planes, pi: (np.flip(planes, axis=2), pi))
+    assert verdict.failure.mistake == "policy-not-mirrored"
