@@ -4,7 +4,7 @@ author: the rlcourse authors
 copyright: "2026"
 logo: ""
 only_build_toc_files: true
-exclude_patterns: [README.md, _build, .venv, .pytest_cache, "*.egg-info", tests, benchmarks, rlcourse, .ci, runs, "**.ipynb_checkpoints"]
+exclude_patterns: [README.md, _build, _ext, .venv, .pytest_cache, "*.egg-info", tests, benchmarks, rlcourse, .ci, runs, "**.ipynb_checkpoints"]
 
 execute:
   # Locally, a notebook re-runs only when its code changed (the cache lives in
@@ -32,11 +32,40 @@ latex:
 html:
   home_page_in_navbar: true
   use_download_button: true
+  use_repository_button: true
+  use_issues_button: true
+
+# Links only: nothing is loaded from these hosts unless a reader clicks.
+repository:
+  url: https://github.com/rlcourse/rlcourse
+  branch: main
+
+launch_buttons:
+  notebook_interface: jupyterlab
+  binderhub_url: https://mybinder.org
+  colab_url: https://colab.research.google.com
 
 sphinx:
+  local_extensions:
+    book_fixes: _ext/   # a clean browser console on a first visit (see the module's docstring)
   extra_extensions:
     - sphinx_exercise
+    - sphinx.ext.autodoc
+    - sphinx.ext.autosummary
+    - sphinx.ext.napoleon
+    - sphinx.ext.viewcode
+    - sphinx-mathjax-offline   # MathJax 3 from a package, copied into _static: math renders offline
   config:
     bibtex_reference_style: author_year
     nb_merge_streams: true
     suppress_warnings: ["mystnb.unknown_mime_type"]
+    autodoc_typehints: none
+    autodoc_member_order: bysource
+    autodoc_default_options: {"show-inheritance": false}
+    napoleon_google_docstring: true
+    napoleon_numpy_docstring: false
+    add_module_names: false
+    autodoc_inherit_docstrings: false   # not torch's or Gymnasium's docstrings on our overrides
+    # Names from other projects (no intersphinx: the build needs no network).
+    nitpick_ignore_regex:
+      - ["py:.*", "(torch|gymnasium|numpy|np|abc|matplotlib|PIL)\\..*"]

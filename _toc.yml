@@ -14,6 +14,11 @@ parts:
     chapters:
       - file: book/mcts
       - file: book/selfplay
+      - file: book/connect_four
   - caption: Reference
     chapters:
+      - file: book/run
+      - file: book/notation
+      - file: book/glossary
+      - file: book/api
       - file: book/references

@@ -5,6 +5,13 @@ to ``_build/nbval/NAME.ipynb`` when pytest collects it, and nbval runs that
 notebook cell by cell in a fresh kernel of the current environment
 (``--nbval-lax``: a cell passes when it runs without error; chapters assert
 their own claims).
+
+When every cell of a chapter has passed, its executed notebook (the outputs
+nbval collected) goes into the book build's execution cache,
+``_build/.jupyter_cache``, under the key that ``jupyter-book build`` computes
+from the chapter's code. The book built right after the tests (the browser
+test does) then reuses those outputs instead of executing every chapter a
+second time. The cache is keyed by the code, so a changed chapter re-executes.
 """
 
 from __future__ import annotations
@@ -13,11 +20,15 @@ import pathlib
 
 import jupytext
 import nbformat
+import pytest
 from nbval.plugin import IPyNbFile
+
+_PASSED = pytest.StashKey[list]()
 
 ROOT = pathlib.Path(__file__).parent
 BOOK = ROOT / "book"
 BUILD = ROOT / "_build" / "nbval"
+EXECUTION_CACHE = ROOT / "_build" / ".jupyter_cache"
 
 
 def _is_notebook(path: pathlib.Path) -> bool:
@@ -50,3 +61,53 @@ def pytest_collect_file(file_path: pathlib.Path, parent):
     if file_path.suffix == ".md" and file_path.parent == BOOK and _is_notebook(file_path):
         return MystNotebook.from_parent(parent, path=file_path)
     return None
+
+
+def _cache_executed_chapter(source: pathlib.Path, cells: list) -> None:
+    """Store ``source`` with the outputs nbval collected for its code ``cells`` in the book's execution cache."""
+    from jupyter_cache import get_cache
+    from jupyter_cache.base import CacheBundleIn
+    from myst_nb.core.read import read_myst_markdown_notebook
+
+    nb = read_myst_markdown_notebook(source.read_text(encoding="utf-8"), path=source)  # as the build reads it
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    if len(code) != len(cells) or any(c.source.strip() != item.cell.source.strip() for c, item in zip(code, cells)):
+        return  # the two readers disagree about the cells: let the build execute the chapter itself
+    for count, (cell, item) in enumerate(zip(code, cells), start=1):
+        cell.outputs = [dict(out) for out in (item.test_outputs or [])]
+        cell.execution_count = count
+        for out in cell.outputs:
+            if out.get("output_type") == "execute_result":
+                out["execution_count"] = count
+    get_cache(str(EXECUTION_CACHE)).cache_notebook_bundle(CacheBundleIn(nb, str(source)), check_validity=False,
+                                                          overwrite=True)
+
+
+class _ChapterCache:
+    """A global plugin (a conftest's own report hooks would only see items under its folder, and nbval's cell
+    items live under ``_build/nbval``): caches each chapter once all of its cells have passed."""
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_makereport(self, item, call):
+        outcome = yield
+        parent = getattr(item, "parent", None)
+        if not isinstance(parent, MystNotebook) or call.when != "call":
+            return
+        passed = parent.stash.setdefault(_PASSED, [])
+        if outcome.get_result().passed:
+            passed.append(item)
+        siblings = [i for i in item.session.items if i.parent is parent]
+        if item is siblings[-1] and passed == siblings:  # a partial run (-k) is refused by the cell count
+            try:
+                _cache_executed_chapter(parent.path, siblings)
+            except Exception as error:  # the cache is an optimisation: never fail a test run over it
+                print(f"\nnote: could not cache the outputs of {parent.path.name}: {error}")
+
+
+def pytest_configure(config):
+    config.pluginmanager.register(_ChapterCache(), "rlcourse-chapter-cache")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Run the browser test last, after the chapters have filled the execution cache."""
+    items.sort(key=lambda item: item.path.name == "test_browser.py")

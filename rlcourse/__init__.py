@@ -4,13 +4,25 @@ Each module holds one idea of the book and is meant to be read top to bottom:
 
 ========================  ==================================================
 ``rlcourse.envs``         making, validating and seeding Gymnasium envs
-``rlcourse.nets``         policy networks :math:`\\pi_\\phi(a \\mid s)`
-``rlcourse.returns``      discounted returns :math:`R_t = r_t + \\gamma R_{t+1}`
-``rlcourse.losses``       the policy-gradient losses
+``rlcourse.checks``       validation of configurations and env spaces
+``rlcourse.errors``       the exceptions, one per kind of bad input
+``rlcourse.nets``         policy, actor-critic and policy-value networks
+``rlcourse.returns``      discounted returns :math:`R_t = r_t + \\gamma R_{t+1}` and GAE
+``rlcourse.losses``       the policy-gradient, PPO and value losses
+``rlcourse.rollouts``     collecting rollouts from vector envs
 ``rlcourse.evaluation``   the "solved" protocol shared by every learner
 ``rlcourse.reinforce``    REINFORCE: a ``Config`` and ``train(config)``
-``rlcourse.checkpoints``  saving and safely loading trained policies
-``rlcourse.plotting``     learning curves and animations (imports matplotlib)
+``rlcourse.a2c``          advantage actor-critic
+``rlcourse.ppo``          proximal policy optimization
+``rlcourse.games``        tic-tac-toe and Connect Four behind one interface
+``rlcourse.minimax``      exact minimax and depth-limited alpha-beta
+``rlcourse.mcts``         Monte Carlo tree search (UCT and PUCT)
+``rlcourse.arena``        players and matches between them
+``rlcourse.alphago``      AlphaGo's recipe: REINFORCE against a pool, a value net, mixed leaves
+``rlcourse.alphazero``    AlphaZero-style self-play
+``rlcourse.check``        autograders for the book's exercises
+``rlcourse.checkpoints``  saving and safely loading trained networks
+``rlcourse.plotting``     learning curves, boards, trees, animations (imports matplotlib)
 ``rlcourse.cli``          the ``rlcourse`` command line
 ========================  ==================================================
 

@@ -50,7 +50,7 @@ class Config:
     """Hyperparameters of an A2C run (defaults: for CartPole-v1); every field is checked when made."""
 
     env_id: str = "CartPole-v1"
-    """Gymnasium id: flat Box observations, Discrete or Box actions."""
+    """The Gymnasium id (flat Box observations, Discrete or Box actions)."""
     seed: int = 0
     """Seeds the networks, the action sampling and the training envs."""
     total_steps: int = 100_000
@@ -70,7 +70,7 @@ class Config:
     ent_coef: float = 0.0
     """Weight :math:`c_2` of the entropy bonus."""
     max_grad_norm: float | None = 0.5
-    """Clip the gradient's global norm to this (None: no clipping)."""
+    """Clip the gradient's global norm to this (None for no clipping)."""
     normalize_advantages: bool = False
     """Standardize the advantages of each batch."""
     bootstrap_truncation: bool = True

@@ -222,9 +222,9 @@ class Result:
     value_net: PolicyValueNet | None
     config: Config
     iterations: list[dict] = field(default_factory=list)
-    """One row per REINFORCE iteration: score against the pool, pool size, loss, wall time."""
+    """One row per REINFORCE iteration, with the score against the pool, pool size, loss and wall time."""
     value_losses: list[dict] = field(default_factory=list)
-    """Every 50 value steps: the training and held-out mean squared errors."""
+    """The training and held-out mean squared errors, every 50 value steps."""
     pool_size: int = 0
     games_played: int = 0
     wall_s: float = 0.0

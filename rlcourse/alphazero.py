@@ -263,7 +263,8 @@ class Result:
     net: PolicyValueNet
     config: Config
     iterations: list[dict] = field(default_factory=list)
-    """One row per iteration: games played, positions, losses, gate score, whether the best changed, wall time."""
+    """One row per iteration, with the games played, positions, losses, gate score, whether the best changed and
+    the wall time."""
     games_played: int = 0
     wall_s: float = 0.0
 

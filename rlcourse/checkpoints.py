@@ -72,7 +72,7 @@ def save(path, policy: torch.nn.Module, *, algo: str, env_id: str, config: dict 
 def load(path, env_id: str | None = None) -> dict:
     """Read a checkpoint's contents, refusing anything that is not one of ours.
 
-    Raises :class:`CheckpointError` if the file is missing, is not an rlcourse
+    Raises :class:`~rlcourse.errors.CheckpointError` if the file is missing, is not an rlcourse
     checkpoint, or (when ``env_id`` is given) was trained on another env. For a
     game-playing network, ``env_id`` is the game's name (``tictactoe``, ``connect4``).
     """

@@ -33,7 +33,7 @@ __all__ = [
 
 
 def check_env_id(env_id: str) -> gym.envs.registration.EnvSpec:
-    """Return Gymnasium's spec for ``env_id``, or raise :class:`UnknownEnvError`."""
+    """Return Gymnasium's spec for ``env_id``, or raise :class:`~rlcourse.errors.UnknownEnvError`."""
     if not isinstance(env_id, str) or env_id not in gym.registry:
         close = difflib.get_close_matches(str(env_id), list(gym.registry), n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""

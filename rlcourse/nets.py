@@ -35,7 +35,7 @@ __all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCrit
 
 
 def check_hidden(hidden: Sequence[int]) -> tuple[int, ...]:
-    """Return ``hidden`` as a tuple of positive ints, or raise :class:`ConfigError`."""
+    """Return ``hidden`` as a tuple of positive ints, or raise :class:`~rlcourse.errors.ConfigError`."""
     if isinstance(hidden, int):
         hidden = (hidden,)
     hidden = tuple(hidden)
@@ -181,7 +181,7 @@ class ObsNormalizer(nn.Module):
 
     The running mean and variance are buffers, so they are saved in checkpoints
     with the weights and an evaluation sees exactly the transform training used.
-    :meth:`update` merges a batch's statistics (Chan et al.'s parallel formula).
+    :meth:`~rlcourse.nets.ObsNormalizer.update` merges a batch's statistics (Chan et al.'s parallel formula).
 
     >>> norm = ObsNormalizer(2)
     >>> norm.update(np.array([[0.0, 10.0], [2.0, 30.0]]))
@@ -197,6 +197,7 @@ class ObsNormalizer(nn.Module):
         self.register_buffer("count", torch.tensor(eps, dtype=torch.float64))
 
     def update(self, batch: np.ndarray) -> None:
+        """Merge the statistics of ``batch`` ``(..., obs_dim)`` into the running mean and variance."""
         batch = torch.as_tensor(np.asarray(batch, dtype=np.float64).reshape(-1, self.mean.shape[0]))
         b_mean, b_var, b_count = batch.mean(0), batch.var(0, unbiased=False), batch.shape[0]
         delta, total = b_mean - self.mean, self.count + b_count
@@ -227,13 +228,13 @@ class ActorCritic(nn.Module):
     on the state (``log_std``), as in the PPO paper; sampled actions are clipped to
     the action bounds by the rollout, not here.
 
-    ===================  ======================  =======================================
-    call                 shapes                  meaning
-    ===================  ======================  =======================================
-    ``value(obs)``       ``(B, obs_dim) -> (B,)``  :math:`V_\theta(s)`
-    ``dist(obs)``        ``(B, obs_dim)``          a torch ``Distribution`` over actions
-    ``log_prob(d, a)``   ``a: (B,)`` or ``(B, act_dim)`` -> ``(B,)``  :math:`\log\pi_\phi(a \mid s)`
-    ===================  ======================  =======================================
+    ===================  =============================================  =======================================
+    call                 shapes                                         meaning
+    ===================  =============================================  =======================================
+    ``value(obs)``       ``(B, obs_dim) -> (B,)``                       :math:`V_\theta(s)`
+    ``dist(obs)``        ``(B, obs_dim)``                               a torch ``Distribution`` over actions
+    ``log_prob(d, a)``   ``a: (B,)`` or ``(B, act_dim)`` -> ``(B,)``    :math:`\log\pi_\phi(a \mid s)`
+    ===================  =============================================  =======================================
 
     Args:
         obs_dim: observation size.

@@ -54,7 +54,7 @@ class Config:
     """Hyperparameters of a PPO run (defaults: tuned for CartPole-v1); every field is checked when made."""
 
     env_id: str = "CartPole-v1"
-    """Gymnasium id: flat Box observations, Discrete or Box actions."""
+    """The Gymnasium id (flat Box observations, Discrete or Box actions)."""
     seed: int = 0
     """Seeds the networks, the action sampling and the training envs; the evaluation env gets ``seed + 1_000_000``."""
     total_steps: int = 50_000
@@ -84,7 +84,7 @@ class Config:
     ent_coef: float = 0.0
     r"""Weight :math:`c_2` of the entropy bonus (the PPO paper's reference: 0.01)."""
     max_grad_norm: float | None = 0.5
-    """Clip the gradient's global norm to this (None: no clipping)."""
+    """Clip the gradient's global norm to this (None for no clipping)."""
     normalize_advantages: bool = True
     """Standardize advantages within each minibatch."""
     hidden: tuple[int, ...] = (64, 64)
@@ -162,9 +162,10 @@ class Result:
     episode_steps: list[int] = field(default_factory=list)
     """Env steps taken (all envs together) when each of those episodes finished."""
     evaluations: list[dict] = field(default_factory=list)
-    """One row per evaluation: ``env_steps``, ``wall_s``, ``mean``, ``std``."""
+    """One row per evaluation, with ``env_steps``, ``wall_s``, ``mean``, ``std``."""
     diagnostics: list[dict] = field(default_factory=list)
-    """One row per update: ``env_steps``, ``approx_kl``, ``clipfrac``, ``explained_variance``, losses, ``entropy``."""
+    """One row per update, with ``env_steps``, ``approx_kl``, ``clipfrac``, ``explained_variance``, losses and
+    ``entropy``."""
     env_steps: int = 0
     solved: bool = False
     wall_s: float = 0.0

@@ -84,7 +84,7 @@ class Result:
     episode_steps: list[int] = field(default_factory=list)
     """Cumulative env steps at the end of each training episode."""
     evaluations: list[dict] = field(default_factory=list)
-    """One row per evaluation: ``episode``, ``env_steps``, ``wall_s``, ``mean``, ``std``."""
+    """One row per evaluation, with ``episode``, ``env_steps``, ``wall_s``, ``mean``, ``std``."""
     solved: bool = False
     wall_s: float = 0.0
 

@@ -34,7 +34,7 @@ __all__ = ["discounted_returns", "gae", "normalize", "check_gamma"]
 
 
 def check_gamma(gamma: float) -> float:
-    """Return ``gamma`` as a float, or raise :class:`ConfigError` if it is outside [0, 1]."""
+    """Return ``gamma`` as a float, or raise :class:`~rlcourse.errors.ConfigError` if it is outside [0, 1]."""
     gamma = float(gamma)
     if not 0.0 <= gamma <= 1.0:
         raise ConfigError(f"gamma must be in [0, 1], got {gamma}")

@@ -11,16 +11,16 @@ observation of the next episode, with reward 0. So:
 * the step after it is not a real transition, and ``valid`` marks it False so
   that no loss learns from it.
 
-=================  =========================  =======================================
-field              shape                      meaning
-=================  =========================  =======================================
-``obs``            ``(T + 1, N, obs_dim)``    :math:`s_t` acted on at step t; ``obs[T]`` follows the last step
-``actions``        ``(T, N)`` or ``(T, N, act_dim)``  :math:`a_t` as sampled (before clipping to the bounds)
-``rewards``        ``(T, N)``                 :math:`r_t`, as the env paid them
-``terminated``     ``(T, N)``                 the step ended the episode for real
-``truncated``      ``(T, N)``                 the step hit the time limit
-``valid``          ``(T, N)``                 False for the reset steps described above
-=================  =========================  =======================================
+=================  =====================================  =======================================
+field              shape                                  meaning
+=================  =====================================  =======================================
+``obs``            ``(T + 1, N, obs_dim)``                :math:`s_t` acted on at step t; ``obs[T]`` follows the last step
+``actions``        ``(T, N)`` or ``(T, N, act_dim)``      :math:`a_t` as sampled (before clipping to the bounds)
+``rewards``        ``(T, N)``                             :math:`r_t`, as the env paid them
+``terminated``     ``(T, N)``                             the step ended the episode for real
+``truncated``      ``(T, N)``                             the step hit the time limit
+``valid``          ``(T, N)``                             False for the reset steps described above
+=================  =====================================  =======================================
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ class Rollout:
 
     @property
     def steps(self) -> int:
-        """Env steps this rollout cost: ``T * N``."""
+        """The env steps this rollout cost, ``T * N``."""
         return self.rewards.size
 
 

@@ -18,7 +18,7 @@ class State:
 
     board: np.ndarray
     player: int
-    """+1 or -1: the player to move."""
+    """The player to move, +1 or -1."""
     moves: int
     """Stones on the board."""
     winner: int | None
@@ -58,7 +58,7 @@ class Game(ABC):
         """Whether the stone at (row, col) completes a winning line."""
 
     def check_action(self, state: State, action) -> int:
-        """``action`` as an int, or :class:`IllegalMoveError` naming the legal ones."""
+        """``action`` as an int, or :class:`~rlcourse.errors.IllegalMoveError` naming the legal ones."""
         if state.winner is not None:
             raise IllegalMoveError(f"the game is over ({self.describe_outcome(state)}); no move is legal")
         try:
