@@ -40,10 +40,11 @@ repository:
   url: https://github.com/rlcourse/rlcourse
   branch: main
 
+# Binder builds the environment from binder/requirements.txt. (No Colab button: Colab opens .ipynb files only,
+# and the chapters are MyST Markdown.)
 launch_buttons:
   notebook_interface: jupyterlab
   binderhub_url: https://mybinder.org
-  colab_url: https://colab.research.google.com
 
 sphinx:
   local_extensions:
