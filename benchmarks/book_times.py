@@ -8,7 +8,8 @@ virtual environment, and times (shared/BENCHMARKS.md, "The book"):
 * the README's install command (reported separately),
 * the README's test command (``pytest``: unit tests, doctests, every chapter),
 * each chapter alone under nbval (budget: 2 minutes each),
-* a full book build with every notebook executed, and a rebuild from the cache.
+* a full book build with every notebook executed, a rebuild from the cache, and a
+  rebuild after a code change in one chapter (only that chapter executes).
 
 Prints a table and writes it to benchmarks/RESULTS.md.
 """
@@ -51,6 +52,10 @@ def main() -> None:
     rows.append(["book, full build: `jupyter-book build .` (every notebook executed)",
                  f"{timed('rm -rf _build && jupyter-book build . -W -n --keep-going', clone, env):.0f}"])
     rows.append(["book, rebuild with nothing changed (notebooks from the cache)",
+                 f"{timed('jupyter-book build . -W -n --keep-going', clone, env):.0f}"])
+    with open(clone / "book" / "concepts.md", "a", encoding="utf-8") as f:  # new code: only this chapter re-runs
+        f.write("\n```{code-cell} ipython3\nassert 1 + 1 == 2\n```\n")
+    rows.append(["book, rebuild after a code change in one chapter (only that chapter executes)",
                  f"{timed('jupyter-book build . -W -n --keep-going', clone, env):.0f}"])
     body = f"""## The README's commands on a fresh clone
 

@@ -83,12 +83,17 @@ def backup(path: list[Node], value: float) -> None:
 
 
 class Node:
-    """One position in the tree; ``visits`` and ``value_sum`` are from the view of the player who moved into it."""
+    """One position in the tree; ``visits`` and ``value_sum`` are from the view of the player who moved into it.
 
-    __slots__ = ("state", "prior", "visits", "value_sum", "children")
+    A child's ``state`` stays ``None`` until the search first selects it (then it is
+    the parent's state after ``action``): most children of an expanded node are never
+    visited, and computing their positions up front was a third of the search's time.
+    """
 
-    def __init__(self, state: State, prior: float = 1.0):
-        self.state, self.prior = state, prior
+    __slots__ = ("state", "action", "prior", "visits", "value_sum", "children")
+
+    def __init__(self, state: State | None, prior: float = 1.0, action: int | None = None):
+        self.state, self.action, self.prior = state, action, prior
         self.visits, self.value_sum = 0, 0.0
         self.children: dict[int, Node] | None = None  # None until expanded
 
@@ -140,8 +145,7 @@ class MCTS:
         self.root: Node | None = None
 
     def _expand(self, node: Node, priors: np.ndarray) -> None:
-        node.children = {int(a): Node(self.game.next_state(node.state, int(a)), float(priors[a]))
-                         for a in self.game.legal_actions(node.state)}
+        node.children = {int(a): Node(None, float(priors[a]), int(a)) for a in self.game.legal_actions(node.state)}
 
     def _score(self, parent: Node, child: Node) -> float:
         if self.rule == "uct":
@@ -176,7 +180,9 @@ class MCTS:
         """Selection: walk from the root to a leaf (no recursion); return the path, root first."""
         node, path = self.root, [self.root]
         while node.children:
-            node = self._select_child(node)
+            parent, node = node, self._select_child(node)
+            if node.state is None:  # first visit: the position is made now
+                node.state = self.game.next_state(parent.state, node.action)
             path.append(node)
         return path
 
