@@ -17,6 +17,7 @@ second time. The cache is keyed by the code, so a changed chapter re-executes.
 from __future__ import annotations
 
 import pathlib
+import shutil
 
 import jupytext
 import nbformat
@@ -74,13 +75,17 @@ def _cache_executed_chapter(source: pathlib.Path, cells: list) -> None:
     if len(code) != len(cells) or any(c.source.strip() != item.cell.source.strip() for c, item in zip(code, cells)):
         return  # the two readers disagree about the cells: let the build execute the chapter itself
     for count, (cell, item) in enumerate(zip(code, cells), start=1):
-        cell.outputs = [dict(out) for out in (item.test_outputs or [])]
+        cell.outputs = [nbformat.from_dict(out) for out in (item.test_outputs or [])]
         cell.execution_count = count
         for out in cell.outputs:
             if out.get("output_type") == "execute_result":
                 out["execution_count"] = count
-    get_cache(str(EXECUTION_CACHE)).cache_notebook_bundle(CacheBundleIn(nb, str(source)), check_validity=False,
-                                                          overwrite=True)
+    cache = get_cache(str(EXECUTION_CACHE))
+    try:
+        cache.cache_notebook_bundle(CacheBundleIn(nb, str(source)), check_validity=False, overwrite=True)
+    except FileExistsError as error:  # a folder left by an interrupted run, with no record: replace it
+        shutil.rmtree(error.filename)
+        cache.cache_notebook_bundle(CacheBundleIn(nb, str(source)), check_validity=False, overwrite=True)
 
 
 class _ChapterCache:
