@@ -106,11 +106,14 @@ def _close(a, b) -> bool:
 
 
 def _grade(exercise: str, fn: Callable, cases: list[Case], reference: Callable, mistakes: dict, generic_hint: str,
-           convert: Callable = _as_array, verbose: bool = True) -> Verdict:
+           convert: Callable = _as_array, verbose: bool = True, show: Callable | None = None,
+           show_inputs: Callable | None = None) -> Verdict:
     """Run ``fn`` and ``reference`` on every case (arguments by position, in the order of ``Case.inputs``); name the mistake whose outputs match ``fn``'s on the failures.
 
     ``mistakes`` maps a key to ``(wrong function, hint)``. A mistake is named if it
     reproduces ``fn``'s output on every failing case where it differs from the reference.
+    ``show`` turns a converted output into what the verdict prints, ``show_inputs`` a
+    case's inputs.
     """
     _check_callable(exercise, fn)
     cases = sorted(cases, key=lambda c: c.size)
@@ -141,7 +144,10 @@ def _grade(exercise: str, fn: Callable, cases: list[Case], reference: Callable, 
                             f"{np.shape(e)}")
                 else:
                     hint = generic_hint
-        verdict.failure = Failure(case.name, case.inputs, expected, actual, hint, key)
+        if show is not None:
+            expected, actual = show(expected), actual if isinstance(actual, str) else show(actual)
+        inputs = case.inputs if show_inputs is None else show_inputs(case.inputs)
+        verdict.failure = Failure(case.name, inputs, expected, actual, hint, key)
     if verbose:
         print(verdict)
     return verdict
@@ -477,17 +483,9 @@ def _grade_torch(exercise, fn, cases, reference, mistakes, generic_hint, verbose
         return run
 
     wrapped = {k: (with_grad(w), hint) for k, (w, hint) in mistakes.items()}
-    verdict = _grade(exercise, with_grad(fn), cases, with_grad(reference), wrapped, generic_hint,
-                     convert=lambda v: v, verbose=False)
-    if verdict.failure is not None:
-        split = (lambda v: v if isinstance(v, str) else
-                 f"loss {v[0]:.6g}, gradient with respect to {name} {_show(v[1:])}")
-        name = next(iter(verdict.failure.inputs))
-        verdict.failure.expected, verdict.failure.actual = (split(verdict.failure.expected),
-                                                            split(verdict.failure.actual))
-    if verbose:
-        print(verdict)
-    return verdict
+    name = next(iter(cases[0].inputs))  # the tensor the gradient is taken with respect to
+    return _grade(exercise, with_grad(fn), cases, with_grad(reference), wrapped, generic_hint, convert=lambda v: v,
+                  verbose=verbose, show=lambda v: f"loss {v[0]:.6g}, gradient with respect to {name} {_show(v[1:])}")
 
 
 def reinforce_loss(fn: Callable, verbose: bool = True) -> Verdict:
@@ -699,20 +697,12 @@ def mcts_backup(fn: Callable, verbose: bool = True) -> Verdict:
     def reference(path, value):
         mcts.backup(path, value)
 
-    verdict = _grade("mcts_backup", run(fn), cases, run(reference), mistakes,
-                     "for each node from the leaf up: visits += 1; value = -value; value_sum += value.",
-                     convert=lambda v: v if isinstance(v, str) else np.asarray(v, dtype=np.float64), verbose=False)
-    if verdict.failure is not None:
-        depth, value, seed = (verdict.failure.inputs[k] for k in ("depth", "value", "seed"))
-        verdict.failure.inputs = {"path (root first), before": _stats(_path(depth, seed)),
-                                  "value": value}
-        to_stats = (lambda a: a if isinstance(a, str) else
-                    [{"visits": int(v), "value_sum": float(s)} for v, s in a])
-        verdict.failure.expected, verdict.failure.actual = (to_stats(verdict.failure.expected),
-                                                            to_stats(verdict.failure.actual))
-    if verbose:
-        print(verdict)
-    return verdict
+    return _grade("mcts_backup", run(fn), cases, run(reference), mistakes,
+                  "for each node from the leaf up: visits += 1; value = -value; value_sum += value.",
+                  convert=lambda v: np.asarray(v, dtype=np.float64), verbose=verbose,
+                  show=lambda a: [{"visits": int(v), "value_sum": float(s)} for v, s in a],
+                  show_inputs=lambda inputs: {"path (root first), before": _stats(_path(inputs["depth"], inputs["seed"])),
+                                              "value": inputs["value"]})
 
 
 def visit_policy(fn: Callable, verbose: bool = True) -> Verdict:
