@@ -274,12 +274,22 @@ class Result:
                 "iterations": len(self.iterations), "config": asdict(self.config)}
 
 
-def train(config: Config, callback: Callable[[Result], None] | None = None) -> Result:
-    """Run AlphaZero self-play; returns the best network found (the one that passed the last gate)."""
+def train(config: Config, callback: Callable[[Result], None] | None = None,
+          initial: PolicyValueNet | None = None) -> Result:
+    """Run AlphaZero self-play; returns the best network found (the one that passed the last gate).
+
+    ``initial`` continues from a trained network of the configured size instead of
+    random weights (the replay window starts empty).
+    """
     start = time.perf_counter()
     flush_denormals()
     game = make_game(config.game)
     best = make_net(game, config)
+    if initial is not None:
+        if initial.kwargs != best.kwargs:
+            raise ConfigError(f"the initial network has shape {initial.kwargs}, but this run's config makes "
+                              f"{best.kwargs}; pass a checkpoint trained with the same game, channels and blocks")
+        best.load_state_dict(initial.state_dict())
     candidate = make_net(game, config)
     candidate.load_state_dict(best.state_dict())
     optimizer = torch.optim.Adam(candidate.parameters(), lr=config.lr, weight_decay=config.weight_decay)

@@ -110,6 +110,8 @@ def _parser() -> argparse.ArgumentParser:
     az.add_argument("--workers", type=_positive_int, default=None, help="self-play worker processes")
     az.add_argument("--eval-games", type=_positive_int, default=100,
                     help="final evaluation games against minimax (tic-tac-toe) or alphabeta:4 (default: %(default)s)")
+    az.add_argument("--init", type=pathlib.Path, default=None, metavar="CHECKPOINT",
+                    help="continue from the network in this checkpoint (same game and size) instead of random weights")
     az.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/alphazero-GAME-seedSEED)")
     az.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     az.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -190,7 +192,12 @@ def _train_alphazero(args) -> dict:
              extra={"iteration": last["iteration"], "games_played": result.games_played, "wall_s": result.wall_s})
 
     try:
-        result = alphazero.train(config, callback=progress)
+        initial = None
+        if args.init is not None:
+            from rlcourse.checkpoints import load_policy
+
+            initial, _ = load_policy(args.init, env_id=args.game)
+        result = alphazero.train(config, callback=progress, initial=initial)
     finally:
         bar.close()
     game = make_game(args.game)
@@ -201,7 +208,7 @@ def _train_alphazero(args) -> dict:
     save(out / "policy.pt", result.net, algo="alphazero", env_id=args.game,
          config={k: (list(v) if isinstance(v, tuple) else v) for k, v in summary["config"].items()},
          extra={"games_played": result.games_played, "wall_s": result.wall_s, "final_eval": final.as_dict(),
-                "iterations": result.iterations})
+                "iterations": result.iterations, "init": None if args.init is None else str(args.init)})
     with open(out / "iterations.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(result.iterations[0]))
         writer.writeheader()

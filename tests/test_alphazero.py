@@ -65,3 +65,18 @@ def test_checkpoint_refuses_another_games_network(tmp_path):
 def test_bad_config(kwargs, message):
     with pytest.raises(ConfigError, match=message):
         alphazero.Config(**kwargs)
+
+
+def test_train_can_start_from_a_trained_network_of_the_same_size():
+    from rlcourse.errors import ConfigError
+    from rlcourse.games import make_game
+
+    config = alphazero.Config(seed=0, iterations=1, games_per_iteration=2, simulations=2, train_steps=1, gate_games=2,
+                              gate_simulations=2, workers=1)
+    start = alphazero.make_net(make_game("tictactoe"), config, seed=5)
+    result = alphazero.train(config, initial=start)
+    if not result.iterations[0]["accepted"]:  # the gate kept the initial network: it must be returned unchanged
+        assert all(torch.equal(a, b) for a, b in zip(result.net.state_dict().values(), start.state_dict().values()))
+    wrong = alphazero.make_net(make_game("tictactoe"), alphazero.Config(channels=8), seed=0)
+    with pytest.raises(ConfigError, match="same game, channels and blocks"):
+        alphazero.train(config, initial=wrong)

@@ -141,6 +141,20 @@ def test_train_alphazero_and_use_its_checkpoint(tmp_path, capsys):
     assert main(["arena", "--game", "connect4", str(out / "policy.pt"), "random", "--games", "2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "holds a policy for tictactoe, not connect4" in err[0]
+    assert (out / "latest.pt").is_file()  # the best network after each iteration
+
+    # Continue from the checkpoint: the run starts from its weights, and says so in the new checkpoint.
+    more = tmp_path / "more"
+    assert main(["train", "alphazero", "--game", "tictactoe", "--budget", "1", "--simulations", "4", "--workers", "1",
+                 "--eval-games", "2", "--init", str(out / "policy.pt"), "--out", str(more), "--json",
+                 "--no-progress"]) == 0
+    capsys.readouterr()
+    from rlcourse.checkpoints import load
+
+    assert load(more / "policy.pt")["extra"]["init"] == str(out / "policy.pt")
+    assert main(["train", "alphazero", "--game", "connect4", "--budget", "1", "--init", str(out / "policy.pt"),
+                 "--no-progress"]) == 2
+    assert "holds a policy for tictactoe, not connect4" in capsys.readouterr().err
 
 
 def test_play_reprompts_on_bad_input_and_never_crashes(monkeypatch, capsys):
