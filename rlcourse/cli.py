@@ -108,6 +108,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="self-play iterations (default: the game's preset)")
     az.add_argument("--simulations", type=_positive_int, default=None, help="MCTS simulations per self-play move")
     az.add_argument("--workers", type=_positive_int, default=None, help="self-play worker processes")
+    az.add_argument("--lr", type=float, default=None, help="Adam's learning rate (default: the game's preset)")
     az.add_argument("--eval-games", type=_positive_int, default=100,
                     help="final evaluation games against minimax (tic-tac-toe) or alphabeta:4 (default: %(default)s)")
     az.add_argument("--init", type=pathlib.Path, default=None, metavar="CHECKPOINT",
@@ -148,7 +149,7 @@ def _config(args):
         from rlcourse import alphazero
 
         given = {k: v for k, v in {"iterations": args.budget, "simulations": args.simulations,
-                                   "workers": args.workers}.items() if v is not None}
+                                   "workers": args.workers, "lr": args.lr}.items() if v is not None}
         return alphazero, alphazero.Config(game=args.game, seed=args.seed,
                                            **{**alphazero.PRESETS.get(args.game, {}), **given})
     if args.algo == "reinforce":
