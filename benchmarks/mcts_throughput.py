@@ -74,6 +74,41 @@ def main() -> None:
         rows.append([game.name, f"{pure:,.0f}", f"{guided:,.0f}", f"{batched:,.0f}"])
         print(rows[-1], flush=True)
 
+    # Where the batched Connect Four search spends its time (the self-play hot loop).
+    import cProfile
+    import pstats
+
+    game, config = ConnectFour(), alphazero.Config(game="connect4", **{k: alphazero.PRESETS["connect4"][k]
+                                                                        for k in ("channels", "blocks")})
+    net = alphazero.make_net(game, config).eval()
+    profiler = cProfile.Profile()
+    profiler.enable()
+    alphazero.play_games(game, {1: net, -1: net}, 32, 64, np.random.default_rng(0), temperature_moves=7)
+    profiler.disable()
+    stats = pstats.Stats(profiler)
+    total = stats.total_tt
+    top = sorted(stats.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:8]
+    profile = [[f"`{pathlib.Path(f).name}:{line} {name}`" if f != "~" else f"`{name}`", f"{tt / total:.0%}",
+                f"{ct / total:.0%}"] for (f, line, name), (_, _, tt, ct, _) in top]
+
+    # Denormal weights: a trained network's forward pass with and without flushing them (see nets.flush_denormals).
+    denormal = []
+    shipped = pathlib.Path(__file__).resolve().parents[1] / "rlcourse" / "agents" / "alphazero-connect4.pt"
+    if shipped.exists():
+        from rlcourse.checkpoints import load_policy
+
+        trained, _ = load_policy(shipped, env_id="connect4")
+        planes = torch.as_tensor(np.stack([game.canonical(game.initial_state())] * 32))
+        with torch.no_grad():
+            for flush in (False, True):
+                torch.set_flush_denormal(flush)
+                trained(planes)
+                start = time.perf_counter()
+                for _ in range(50):
+                    trained(planes)
+                denormal.append(["flushed to zero" if flush else "kept (the CPU default)",
+                                 f"{(time.perf_counter() - start) / 50 * 1000:.1f}"])
+
     scaling = []
     for workers in (1, 2):
         config = alphazero.Config(seed=0, iterations=2, games_per_iteration=128, train_steps=1, gate_games=2,
@@ -97,6 +132,16 @@ Self-play games per second, tic-tac-toe (128 games per iteration, 32 simulations
 steps and gate games are included):
 
 {markdown_table(["workers", "games per second"], scaling)}
+
+Profile of 32 Connect Four self-play games at once (64 simulations per move, untrained preset network), by
+time spent in the function itself:
+
+{markdown_table(["function", "own time", "with callees"], profile)}
+
+Forward pass of the shipped Connect Four network on a batch of 32 positions, in milliseconds, with denormal
+floats kept or flushed to zero:
+
+{markdown_table(["denormals", "ms per batch"], denormal) if denormal else "(no shipped agent found)"}
 """
     print(body)
     write_section("mcts_throughput", body)

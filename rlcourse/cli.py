@@ -109,6 +109,10 @@ def _parser() -> argparse.ArgumentParser:
     az.add_argument("--simulations", type=_positive_int, default=None, help="MCTS simulations per self-play move")
     az.add_argument("--workers", type=_positive_int, default=None, help="self-play worker processes")
     az.add_argument("--lr", type=float, default=None, help="Adam's learning rate (default: the game's preset)")
+    az.add_argument("--select-games", type=int, default=0, metavar="N",
+                    help="after each iteration that changes the best network, play it N games against the final "
+                         "evaluation's opponent and keep the best-scoring network as policy.pt (default: 0, off: "
+                         "keep the last best network)")
     az.add_argument("--eval-games", type=_positive_int, default=100,
                     help="final evaluation games against minimax (tic-tac-toe) or alphabeta:4 (default: %(default)s)")
     az.add_argument("--init", type=pathlib.Path, default=None, metavar="CHECKPOINT",
@@ -184,6 +188,11 @@ def _train_alphazero(args) -> dict:
     bar = tqdm(total=config.iterations, unit="it", desc=f"alphazero {args.game}", disable=args.no_progress,
                file=sys.stderr)
 
+    game = make_game(args.game)
+    opponent = "minimax" if args.game == "tictactoe" else "alphabeta:4"
+    selection: list[dict] = []  # --select-games: the best network's score each time it changed
+    selected = {"score": -1.0, "state": None, "iteration": 0}
+
     def progress(result):
         bar.update(1)
         last = result.iterations[-1]
@@ -191,6 +200,14 @@ def _train_alphazero(args) -> dict:
         # The best network so far, after every iteration: an interrupted run keeps its work.
         save(out / "latest.pt", result.net, algo="alphazero", env_id=args.game,
              extra={"iteration": last["iteration"], "games_played": result.games_played, "wall_s": result.wall_s})
+        if args.select_games > 0 and last["accepted"]:
+            r = alphazero.match_player(game, result.net, make_player(opponent, game), games=args.select_games,
+                                       simulations=128, seed=10_000 + last["iteration"])
+            score = (r.wins + 0.5 * r.draws) / r.games
+            selection.append({"iteration": last["iteration"], **r.as_dict(), "score": score})
+            if score >= selected["score"]:
+                selected.update(score=score, iteration=last["iteration"],
+                                state={k: v.clone() for k, v in result.net.state_dict().items()})
 
     try:
         initial = None
@@ -201,15 +218,18 @@ def _train_alphazero(args) -> dict:
         result = alphazero.train(config, callback=progress, initial=initial)
     finally:
         bar.close()
-    game = make_game(args.game)
-    opponent = "minimax" if args.game == "tictactoe" else "alphabeta:4"
+    if selected["state"] is not None:
+        result.net.load_state_dict(selected["state"])
     final = alphazero.match_player(game, result.net, make_player(opponent, game), games=args.eval_games,
                                    simulations=128, seed=args.seed + 1)
     summary = {**result.summary(), "final_eval": {"opponent": opponent, **final.as_dict()}}
+    if selection:
+        summary["selected_iteration"] = selected["iteration"]
     save(out / "policy.pt", result.net, algo="alphazero", env_id=args.game,
          config={k: (list(v) if isinstance(v, tuple) else v) for k, v in summary["config"].items()},
          extra={"games_played": result.games_played, "wall_s": result.wall_s, "final_eval": final.as_dict(),
-                "iterations": result.iterations, "init": None if args.init is None else str(args.init)})
+                "iterations": result.iterations, "init": None if args.init is None else str(args.init),
+                "selection": selection, "selected_iteration": selected["iteration"] if selection else None})
     with open(out / "iterations.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(result.iterations[0]))
         writer.writeheader()
