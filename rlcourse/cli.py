@@ -210,11 +210,13 @@ def _train_alphazero(args) -> dict:
                                 state={k: v.clone() for k, v in result.net.state_dict().items()})
 
     try:
-        initial = None
+        initial, init_extra = None, None
         if args.init is not None:
             from rlcourse.checkpoints import load_policy
 
-            initial, _ = load_policy(args.init, env_id=args.game)
+            initial, init_checkpoint = load_policy(args.init, env_id=args.game)
+            # What made the starting network, so that the new checkpoint tells its whole training.
+            init_extra = {k: init_checkpoint["extra"].get(k) for k in ("games_played", "wall_s", "init", "init_extra")}
         result = alphazero.train(config, callback=progress, initial=initial)
     finally:
         bar.close()
@@ -229,6 +231,7 @@ def _train_alphazero(args) -> dict:
          config={k: (list(v) if isinstance(v, tuple) else v) for k, v in summary["config"].items()},
          extra={"games_played": result.games_played, "wall_s": result.wall_s, "final_eval": final.as_dict(),
                 "iterations": result.iterations, "init": None if args.init is None else str(args.init),
+                "init_extra": init_extra,
                 "selection": selection, "selected_iteration": selected["iteration"] if selection else None})
     with open(out / "iterations.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(result.iterations[0]))

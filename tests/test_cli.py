@@ -151,7 +151,18 @@ def test_train_alphazero_and_use_its_checkpoint(tmp_path, capsys):
     capsys.readouterr()
     from rlcourse.checkpoints import load
 
-    assert load(more / "policy.pt")["extra"]["init"] == str(out / "policy.pt")
+    record = load(more / "policy.pt")["extra"]
+    assert record["init"] == str(out / "policy.pt")
+    assert record["init_extra"]["games_played"] == load(out / "policy.pt")["extra"]["games_played"]
+
+    # --select-games: each accepted network plays the yardstick; the checkpoint records the choice.
+    chosen = tmp_path / "chosen"
+    assert main(["train", "alphazero", "--game", "tictactoe", "--budget", "2", "--simulations", "4", "--workers", "1",
+                 "--eval-games", "2", "--select-games", "2", "--out", str(chosen), "--json", "--no-progress"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    record = load(chosen / "policy.pt")["extra"]
+    assert all(row["games"] == 2 for row in record["selection"])
+    assert record["selected_iteration"] in [row["iteration"] for row in record["selection"]] + [None]
     assert main(["train", "alphazero", "--game", "connect4", "--budget", "1", "--init", str(out / "policy.pt"),
                  "--no-progress"]) == 2
     assert "holds a policy for tictactoe, not connect4" in capsys.readouterr().err
