@@ -127,7 +127,7 @@ def _parser() -> argparse.ArgumentParser:
     ar.add_argument("player_b", help="the opponent, in the same form")
     ar.add_argument("--games", type=_positive_int, default=100, help="games, A first in half of them (default: %(default)s)")
     ar.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
-    ar.add_argument("--simulations", type=_positive_int, default=128,
+    ar.add_argument("--simulations", type=_positive_int, default=256,
                     help="MCTS simulations per move of a network player (default: %(default)s)")
     ar.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
 
@@ -135,7 +135,7 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("game", choices=["tictactoe", "connect4"], help="the game")
     pl.add_argument("--opponent", default="alphazero", help="who you play (default: the shipped agent)")
     pl.add_argument("--second", action="store_true", help="let the agent move first")
-    pl.add_argument("--simulations", type=_positive_int, default=128, help="the agent's simulations per move")
+    pl.add_argument("--simulations", type=_positive_int, default=256, help="the agent's simulations per move (default: %(default)s)")
     pl.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
 
     ev = commands.add_parser("evaluate", help="evaluate a saved policy by the protocol")
@@ -173,6 +173,10 @@ def _config(args):
     return a2c, a2c.Config(env_id=args.env, seed=args.seed, stop_when_solved=not args.no_stop, **given)
 
 
+#: Simulations per move of the trained network in ``train alphazero``'s final evaluation and ``--select-games``.
+FINAL_EVAL_SIMULATIONS = 128
+
+
 def _train_alphazero(args) -> dict:
     import torch
     from tqdm.auto import tqdm
@@ -202,7 +206,7 @@ def _train_alphazero(args) -> dict:
              extra={"iteration": last["iteration"], "games_played": result.games_played, "wall_s": result.wall_s})
         if args.select_games > 0 and last["accepted"]:
             r = alphazero.match_player(game, result.net, make_player(opponent, game), games=args.select_games,
-                                       simulations=128, seed=10_000 + last["iteration"])
+                                       simulations=FINAL_EVAL_SIMULATIONS, seed=10_000 + last["iteration"])
             score = (r.wins + 0.5 * r.draws) / r.games
             selection.append({"iteration": last["iteration"], **r.as_dict(), "score": score})
             if score >= selected["score"]:
@@ -223,7 +227,7 @@ def _train_alphazero(args) -> dict:
     if selected["state"] is not None:
         result.net.load_state_dict(selected["state"])
     final = alphazero.match_player(game, result.net, make_player(opponent, game), games=args.eval_games,
-                                   simulations=128, seed=args.seed + 1)
+                                   simulations=FINAL_EVAL_SIMULATIONS, seed=args.seed + 1)
     summary = {**result.summary(), "final_eval": {"opponent": opponent, **final.as_dict()}}
     if selection:
         summary["selected_iteration"] = selected["iteration"]
