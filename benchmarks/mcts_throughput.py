@@ -98,6 +98,14 @@ def main() -> None:
         from rlcourse.checkpoints import load_policy
 
         trained, _ = load_policy(shipped, env_id="connect4")
+        # Trained with flushing on, it has no denormal weights. Give 8 of the 64 channels of every convolution
+        # weights of about 1e-39, as weight decay left dead channels in a run without flushing, so that their
+        # outputs are denormal too, and measure what that costs.
+        with torch.no_grad():
+            for layer in trained.trunk:
+                if isinstance(layer, torch.nn.Conv2d):
+                    layer.weight[:8] = 1.0e-39 * torch.sign(layer.weight[:8])
+                    layer.bias[:8] = 0.0
         planes = torch.as_tensor(np.stack([game.canonical(game.initial_state())] * 32))
         with torch.no_grad():
             for flush in (False, True):
@@ -138,8 +146,9 @@ time spent in the function itself:
 
 {markdown_table(["function", "own time", "with callees"], profile)}
 
-Forward pass of the shipped Connect Four network on a batch of 32 positions, in milliseconds, with denormal
-floats kept or flushed to zero:
+Forward pass of the shipped Connect Four network on a batch of 32 positions, 8 of the 64 channels of each
+convolution given weights of about 1e-39 (denormal, as weight decay left dead channels in a run without
+flushing), in milliseconds, with denormal floats kept or flushed to zero (`rlcourse.nets.flush_denormals`):
 
 {markdown_table(["denormals", "ms per batch"], denormal) if denormal else "(no shipped agent found)"}
 """
