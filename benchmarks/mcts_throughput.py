@@ -101,6 +101,7 @@ def main() -> None:
         # Trained with flushing on, it has no denormal weights. Give 8 of the 64 channels of every convolution
         # weights of about 1e-39, as weight decay left dead channels in a run without flushing, so that their
         # outputs are denormal too, and measure what that costs.
+        torch.set_flush_denormal(False)  # the searches above turned flushing on, which would zero these weights
         with torch.no_grad():
             for layer in trained.trunk:
                 if isinstance(layer, torch.nn.Conv2d):
