@@ -68,6 +68,7 @@ def _cache_executed_chapter(source: pathlib.Path, cells: list) -> None:
     """Store ``source`` with the outputs nbval collected for its code ``cells`` in the book's execution cache."""
     from jupyter_cache import get_cache
     from jupyter_cache.base import CacheBundleIn
+    from jupyter_cache.cache.db import NbCacheRecord
     from myst_nb.core.read import read_myst_markdown_notebook
 
     nb = read_myst_markdown_notebook(source.read_text(encoding="utf-8"), path=source)  # as the build reads it
@@ -81,11 +82,18 @@ def _cache_executed_chapter(source: pathlib.Path, cells: list) -> None:
             if out.get("output_type") == "execute_result":
                 out["execution_count"] = count
     cache = get_cache(str(EXECUTION_CACHE))
-    try:
-        cache.cache_notebook_bundle(CacheBundleIn(nb, str(source)), check_validity=False, overwrite=True)
-    except FileExistsError as error:  # a folder left by an interrupted run, with no record: replace it
-        shutil.rmtree(error.filename)
-        cache.cache_notebook_bundle(CacheBundleIn(nb, str(source)), check_validity=False, overwrite=True)
+    _, hashkey = cache.create_hashed_notebook(nb)
+    try:  # an earlier record of the same code: replace it
+        cache.remove_cache_record(cache.match_cache_notebook(nb).pk)
+    except KeyError:
+        pass
+    shutil.rmtree(EXECUTION_CACHE / "executed" / hashkey, ignore_errors=True)  # a folder left by an interrupted run
+    for record in cache.list_cache_records():  # a record whose notebook is gone would stop the book build
+        folder = EXECUTION_CACHE / "executed" / record.hashkey
+        if not folder.is_dir() or not any(folder.iterdir()):
+            NbCacheRecord.remove_record(record.pk, cache.db)
+            shutil.rmtree(folder, ignore_errors=True)
+    cache.cache_notebook_bundle(CacheBundleIn(nb, str(source)), check_validity=False, overwrite=True)
 
 
 class _ChapterCache:

@@ -58,8 +58,10 @@ def build_is_fresh() -> bool:
 def site():
     """The built book served on localhost: yields its base URL."""
     if "RLCOURSE_BOOK_HTML" not in os.environ and not build_is_fresh():
-        subprocess.run([sys.executable, "-m", "jupyter_book", "build", str(ROOT), "-W", "-n", "--keep-going"],
-                       check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+        # The jupyter-book script of this environment (the package has no ``python -m`` entry point).
+        jupyter_book = pathlib.Path(sys.executable).with_name("jupyter-book")
+        subprocess.run([str(jupyter_book) if jupyter_book.exists() else "jupyter-book", "build", str(ROOT), "-W", "-n",
+                        "--keep-going"], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
     handler = functools.partial(QuietHandler, directory=str(HTML))
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
