@@ -84,7 +84,7 @@ def _cache_executed_chapter(source: pathlib.Path, cells: list) -> None:
     cache = get_cache(str(EXECUTION_CACHE))
     _, hashkey = cache.create_hashed_notebook(nb)
     try:  # an earlier record of the same code: replace it
-        cache.remove_cache_record(cache.match_cache_notebook(nb).pk)
+        cache.remove_cache(cache.match_cache_notebook(nb).pk)
     except KeyError:
         pass
     shutil.rmtree(EXECUTION_CACHE / "executed" / hashkey, ignore_errors=True)  # a folder left by an interrupted run
