@@ -109,9 +109,9 @@ def _parser() -> argparse.ArgumentParser:
     az.add_argument("--simulations", type=_positive_int, default=None, help="MCTS simulations per self-play move")
     az.add_argument("--workers", type=_positive_int, default=None, help="self-play worker processes")
     az.add_argument("--lr", type=float, default=None, help="Adam's learning rate (default: the game's preset)")
-    az.add_argument("--select-games", type=int, default=0, metavar="N",
+    az.add_argument("--select-games", type=_positive_int, default=None, metavar="N",
                     help="after each iteration that changes the best network, play it N games against the final "
-                         "evaluation's opponent and keep the best-scoring network as policy.pt (default: 0, off: "
+                         "evaluation's opponent and keep the best-scoring network as policy.pt (default: off, "
                          "keep the last best network)")
     az.add_argument("--eval-games", type=_positive_int, default=100,
                     help="final evaluation games against minimax (tic-tac-toe) or alphabeta:4 (default: %(default)s)")
@@ -204,7 +204,7 @@ def _train_alphazero(args) -> dict:
         # The best network so far, after every iteration: an interrupted run keeps its work.
         save(out / "latest.pt", result.net, algo="alphazero", env_id=args.game,
              extra={"iteration": last["iteration"], "games_played": result.games_played, "wall_s": result.wall_s})
-        if args.select_games > 0 and last["accepted"]:
+        if args.select_games and last["accepted"]:
             r = alphazero.match_player(game, result.net, make_player(opponent, game), games=args.select_games,
                                        simulations=FINAL_EVAL_SIMULATIONS, seed=10_000 + last["iteration"])
             score = (r.wins + 0.5 * r.draws) / r.games

@@ -123,3 +123,5 @@ def test_bad_mix_is_refused(trained):
     _, result = trained
     with pytest.raises(ConfigError, match="mix"):
         alphago.MixedEvaluator(GAME, result.policy_net, result.value_net, mix=1.5)
+    with pytest.raises(ConfigError, match="prior_temperature must be positive"):
+        alphago.MixedEvaluator(GAME, result.policy_net, result.value_net, prior_temperature=0.0)

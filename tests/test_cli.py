@@ -166,6 +166,9 @@ def test_train_alphazero_and_use_its_checkpoint(tmp_path, capsys):
     assert main(["train", "alphazero", "--game", "connect4", "--budget", "1", "--init", str(out / "policy.pt"),
                  "--no-progress"]) == 2
     assert "holds a policy for tictactoe, not connect4" in capsys.readouterr().err
+    assert main(["train", "alphazero", "--game", "tictactoe", "--select-games", "-1", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "expected a positive whole number, got -1" in err[0]
 
 
 def test_play_reprompts_on_bad_input_and_never_crashes(monkeypatch, capsys):
