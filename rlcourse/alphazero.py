@@ -41,7 +41,7 @@ from rlcourse.games.base import State
 from rlcourse.mcts import MCTS, terminal_value
 from rlcourse.nets import PolicyValueNet, flush_denormals
 
-__all__ = ["Config", "PRESETS", "Result", "make_net", "evaluate_states", "play_games", "match_player", "AlphaZeroPlayer",
+__all__ = ["Config", "PRESETS", "ARENA_SIMULATIONS", "Result", "make_net", "evaluate_states", "search_batch", "play_games", "match_player", "AlphaZeroPlayer",
            "train"]
 
 
@@ -67,12 +67,16 @@ class Config:
     r"""Weight :math:`\varepsilon` of the root noise."""
     temperature_moves: int = 9
     """Moves per game drawn in proportion to the visit counts; later ones are the most visited."""
+    win_in_one: bool = False
+    """Value a leaf whose mover can win with the next move exactly, without the network (see :func:`search_batch`)."""
     channels: int = 32
     """Convolution channels of the network."""
     blocks: int = 2
     """Convolution layers after the first."""
     lr: float = 2e-3
-    """Adam's learning rate."""
+    """Adam's learning rate at the first iteration."""
+    lr_final: float = 1.0
+    """The last iteration's learning rate as a fraction of ``lr``, reached by a cosine (1: constant)."""
     weight_decay: float = 1e-4
     """L2 penalty on the weights."""
     batch_size: int = 128
@@ -81,12 +85,20 @@ class Config:
     """Training steps per iteration."""
     window: int = 4
     """Iterations of self-play kept in the replay window."""
+    q_mix: float = 0.0
+    r"""Weight :math:`m` of the root value in the value target, :math:`(1 - m) z + m \hat q` (0: the outcome alone)."""
+    gate: bool = True
+    """Whether a trained network must beat the best one to replace it (AlphaGo Zero); off, every trained network
+    plays the next iteration's games (AlphaZero)."""
     gate_games: int = 20
     """Games of the trained network against the best one per iteration (half of them as first player)."""
     gate_simulations: int = 32
     """Simulations per move in the gate."""
     gate_threshold: float = 0.55
     """Score the trained network needs to replace the best."""
+    games_per_chunk: int = 32
+    """Self-play games played as one batch from one seed: the unit of work of a worker, so that the result does
+    not depend on how many workers there are."""
     workers: int = 2
     """Processes playing self-play games side by side (a script that uses more than one needs the usual
     ``if __name__ == "__main__":`` guard, since the workers are started with ``spawn``)."""
@@ -94,11 +106,14 @@ class Config:
     def __post_init__(self):
         make_game(self.game)
         check_positive(self, ("iterations", "games_per_iteration", "simulations", "channels", "batch_size",
-                              "train_steps", "window", "gate_games", "gate_simulations", "workers"))
+                              "train_steps", "window", "gate_games", "gate_simulations", "games_per_chunk",
+                              "workers"))
         if self.blocks < 0 or self.temperature_moves < 0:
             raise ConfigError("blocks and temperature_moves must not be negative")
         check_unit_interval("noise_weight", self.noise_weight)
         check_unit_interval("gate_threshold", self.gate_threshold)
+        check_unit_interval("q_mix", self.q_mix)
+        check_unit_interval("lr_final", self.lr_final)
         if not (self.lr > 0 and self.c_puct > 0 and self.dirichlet_alpha > 0):
             raise ConfigError("lr, c_puct and dirichlet_alpha must be positive")
 
@@ -109,6 +124,10 @@ PRESETS = {
                      temperature_moves=10, channels=64, blocks=4, train_steps=400, batch_size=256, window=8,
                      gate_games=40, gate_simulations=64, workers=2),
 }
+
+
+#: Simulations per move of a trained network in the arena and in the checks of its strength, per game.
+ARENA_SIMULATIONS = {"tictactoe": 64, "connect4": 256}
 
 
 def make_net(game: Game, config: Config, seed: int | None = None) -> PolicyValueNet:
@@ -136,22 +155,62 @@ def outcome_for(winner: int, player: int) -> float:
     return 0.0 if winner == 0 else (1.0 if winner == player else -1.0)
 
 
+def search_batch(net: PolicyValueNet, game: Game, states: list[State], simulations: int, rng: np.random.Generator,
+                 c_puct: float = 1.5, dirichlet_alpha: float | None = None, noise_weight: float = 0.25,
+                 win_in_one: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    r"""PUCT searches from every position of ``states`` at once: the root visit counts ``(B, n_actions)`` and the
+    root values ``(B,)``, the search's estimate of the outcome for the player to move,
+    :math:`\hat q = \sum_a N(a) Q(a) / \sum_a N(a)`.
+
+    Simulation ``k`` of every search runs before simulation ``k + 1`` of any: the leaves
+    that the ``B`` searches reach are evaluated by the network in one forward pass, so a
+    batch of searches costs ``simulations`` forward passes, not ``B * simulations``.
+    """
+    searches = [MCTS(game, None, simulations, c_puct, "puct", dirichlet_alpha, noise_weight, rng) for _ in states]
+    priors, _ = evaluate_states(net, game, states)
+    for search, state, p in zip(searches, states, priors):
+        search.start(state, p)
+    for _ in range(simulations):
+        paths = [search.select_leaf() for search in searches]
+        pending = []
+        for search, path in zip(searches, paths):
+            leaf = path[-1].state
+            if leaf.winner is not None:  # a finished game: its exact value, no network
+                search.expand_and_backup(path, None, terminal_value(leaf))
+            elif win_in_one and (wins := game.winning_actions(leaf)):  # the mover wins next move: exact too
+                priors = np.zeros(game.n_actions)
+                priors[wins] = 1.0 / len(wins)
+                search.expand_and_backup(path, priors, 1.0)
+            else:
+                pending.append((search, path))
+        if pending:
+            priors, values = evaluate_states(net, game, [path[-1].state for _, path in pending])
+            for (search, path), p, v in zip(pending, priors, values):
+                search.expand_and_backup(path, p, float(v))
+    if not searches:
+        return np.zeros((0, game.n_actions)), np.zeros(0)
+    counts = np.stack([search.visit_counts() for search in searches])
+    q = np.array([sum(c.value_sum for c in search.root.children.values()) for search in searches]) / counts.sum(1)
+    return counts, q
+
+
 def play_games(game: Game, nets: dict[int, PolicyValueNet], n_games: int, simulations: int, rng: np.random.Generator,
                c_puct: float = 1.5, dirichlet_alpha: float | None = None, noise_weight: float = 0.25,
-               temperature_moves: int = 0, first: list[int] | None = None, record: bool = False):
+               temperature_moves: int = 0, first: list[int] | None = None, record: bool = False,
+               win_in_one: bool = False):
     """Play ``n_games`` games at once, every move chosen by a PUCT search, leaves evaluated in batches.
 
     ``nets`` maps a player (+1 moves first, -1 second) to the network searching for it,
     or to any player object with ``act(game, state, rng)`` (e.g. alpha-beta), which then
     moves without a network search; ``first[i]`` (default all +1) says which key's player
     opens game ``i``, so an arena can alternate. Returns the winners (+1/-1/0: which key
-    won) and, if ``record``, the training examples ``(planes, pi, z)`` as arrays.
+    won) and, if ``record``, the training examples ``(planes, pi, z, q)`` as arrays: each position (with its
+    symmetries), the root's visit distribution, the final outcome and the root value, both for the mover there.
     """
     first = first or [1] * n_games
     states = [game.initial_state() for _ in range(n_games)]
     colour = list(first)  # the network (key of nets) that plays X in game i
-    history: list[list[tuple[np.ndarray, np.ndarray, int]]] = [[] for _ in range(n_games)]
-    searches = [MCTS(game, None, simulations, c_puct, "puct", dirichlet_alpha, noise_weight, rng) for _ in states]
+    history: list[list[tuple[np.ndarray, np.ndarray, int, float]]] = [[] for _ in range(n_games)]
     while True:
         active = [i for i, s in enumerate(states) if s.winner is None]
         if not active:
@@ -160,63 +219,56 @@ def play_games(game: Game, nets: dict[int, PolicyValueNet], n_games: int, simula
         for i in [i for i in active if not isinstance(owner[i], PolicyValueNet)]:  # a player without a network
             states[i] = game.next_state(states[i], owner[i].act(game, states[i], rng))
             del owner[i]
-        active = list(owner)
         for net in {id(n): n for n in owner.values()}.values():
-            games_here = [i for i in active if owner[i] is net]
-            priors, _ = evaluate_states(net, game, [states[i] for i in games_here])
-            for i, p in zip(games_here, priors):
-                searches[i].start(states[i], p)
-        for _ in range(simulations):
-            paths = {i: searches[i].select_leaf() for i in active}
-            pending = [i for i in active if paths[i][-1].state.winner is None]
-            for i in active:
-                if paths[i][-1].state.winner is not None:
-                    searches[i].expand_and_backup(paths[i], None, terminal_value(paths[i][-1].state))
-            for net in {id(n): n for n in owner.values()}.values():
-                games_here = [i for i in pending if owner[i] is net]
-                if games_here:
-                    priors, values = evaluate_states(net, game, [paths[i][-1].state for i in games_here])
-                    for i, p, v in zip(games_here, priors, values):
-                        searches[i].expand_and_backup(paths[i], p, float(v))
-        for i in active:
-            counts = searches[i].visit_counts()
-            if states[i].moves < temperature_moves:
-                action = int(rng.choice(game.n_actions, p=counts / counts.sum()))
-            else:
-                best = np.flatnonzero(counts == counts.max())
-                action = int(best[0] if len(best) == 1 else rng.choice(best))
-            if record:
-                history[i].append((game.canonical(states[i]), counts / counts.sum(), states[i].player))
-            states[i] = game.next_state(states[i], action)
+            games_here = [i for i in owner if owner[i] is net]
+            all_counts, root_q = search_batch(net, game, [states[i] for i in games_here], simulations, rng, c_puct,
+                                              dirichlet_alpha, noise_weight, win_in_one)
+            for i, counts, q in zip(games_here, all_counts, root_q):
+                if states[i].moves < temperature_moves:
+                    action = int(rng.choice(game.n_actions, p=counts / counts.sum()))
+                else:
+                    best = np.flatnonzero(counts == counts.max())
+                    action = int(best[0] if len(best) == 1 else rng.choice(best))
+                if record:
+                    history[i].append((game.canonical(states[i]), counts / counts.sum(), states[i].player, q))
+                states[i] = game.next_state(states[i], action)
     winners = [s.winner * c for s, c in zip(states, colour)]  # +1: the network keyed +1 won
     if not record:
         return winners, None
-    planes, pis, zs = [], [], []
+    planes, pis, zs, qs = [], [], [], []
     for i, moves in enumerate(history):
-        for board, pi, player in moves:
+        for board, pi, player, q in moves:
             for b, p in game.symmetries(board, pi):
                 planes.append(b)
                 pis.append(p)
                 zs.append(outcome_for(states[i].winner, player))
+                qs.append(q)
     return winners, (np.array(planes, dtype=np.float32), np.array(pis, dtype=np.float32),
-                     np.array(zs, dtype=np.float32))
+                     np.array(zs, dtype=np.float32), np.array(qs, dtype=np.float32))
 
 
 def _self_play_task(game_name: str, net_kwargs: dict, state_dict: dict, n_games: int, config: dict, seed: int):
-    """One worker's share of self-play (a module-level function, so that a process pool can run it)."""
+    """One chunk of self-play games, played as one batch from its own seed (a module-level function, so that a
+    process pool can run it). Runs on one thread, in a worker or in the calling process alike, so that a chunk
+    gives the same numbers wherever it runs."""
+    threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    game = make_game(game_name)
-    net = PolicyValueNet(**net_kwargs)
-    net.load_state_dict(state_dict)
-    net.eval()
-    _, examples = play_games(game, {1: net, -1: net}, n_games, config["simulations"], np.random.default_rng(seed),
-                             config["c_puct"], config["dirichlet_alpha"], config["noise_weight"],
-                             config["temperature_moves"], record=True)
+    try:
+        game = make_game(game_name)
+        net = PolicyValueNet(**net_kwargs)
+        net.load_state_dict(state_dict)
+        net.eval()
+        _, examples = play_games(game, {1: net, -1: net}, n_games, config["simulations"], np.random.default_rng(seed),
+                                 config["c_puct"], config["dirichlet_alpha"], config["noise_weight"],
+                                 config["temperature_moves"], record=True, win_in_one=config["win_in_one"])
+    finally:
+        torch.set_num_threads(threads)
     return examples
 
 
 def match(game: Game, net_a: PolicyValueNet, net_b: PolicyValueNet, games: int, simulations: int,
-          rng: np.random.Generator, c_puct: float = 1.5, temperature_moves: int = 2) -> tuple[int, int, int]:
+          rng: np.random.Generator, c_puct: float = 1.5, temperature_moves: int = 2,
+          win_in_one: bool = False) -> tuple[int, int, int]:
     """Wins, draws and losses of ``net_a`` against ``net_b``, each opening half of the games.
 
     The first ``temperature_moves`` moves are drawn from the visit counts, so that the
@@ -224,36 +276,56 @@ def match(game: Game, net_a: PolicyValueNet, net_b: PolicyValueNet, games: int, 
     """
     first = [1 if i % 2 == 0 else -1 for i in range(games)]
     winners, _ = play_games(game, {1: net_a, -1: net_b}, games, simulations, rng, c_puct,
-                            temperature_moves=temperature_moves, first=first)
+                            temperature_moves=temperature_moves, first=first, win_in_one=win_in_one)
     return sum(w == 1 for w in winners), sum(w == 0 for w in winners), sum(w == -1 for w in winners)
 
 
 def match_player(game: Game, net: PolicyValueNet, opponent, games: int, simulations: int, seed: int = 0,
-                 c_puct: float = 1.5):
+                 c_puct: float = 1.5, win_in_one: bool = False):
     """:class:`rlcourse.arena.ArenaResult` of ``net`` (PUCT, no noise, most visited move) against a player
     object, the network opening the even-numbered games: the network's searches of all games run together."""
     from rlcourse.arena import ArenaResult
 
     first = [1 if i % 2 == 0 else -1 for i in range(games)]
     winners, _ = play_games(game, {1: net, -1: opponent}, games, simulations, np.random.default_rng(seed), c_puct,
-                            first=first)
+                            first=first, win_in_one=win_in_one)
     return ArenaResult(sum(w == 1 for w in winners), sum(w == 0 for w in winners), sum(w == -1 for w in winners))
 
 
 class AlphaZeroPlayer:
-    """Plays the most visited move of a PUCT search guided by a network (no noise): for the arena."""
+    """Plays the most visited move of a PUCT search guided by a network (no noise): for the arena.
 
-    def __init__(self, net: PolicyValueNet, simulations: int = 64, c_puct: float = 1.5, name: str = "alphazero"):
+    ``simulations=0`` plays the network alone: the move its policy head likes best, with
+    no search. ``win_in_one`` is :func:`search_batch`'s one-ply check of wins.
+    """
+
+    def __init__(self, net: PolicyValueNet, simulations: int = 64, c_puct: float = 1.5, name: str = "alphazero",
+                 win_in_one: bool = False):
+        if simulations < 0:
+            raise ConfigError(f"simulations must be 0 (the network alone) or more, got {simulations}")
         self.net, self.simulations, self.c_puct, self.name = net.eval(), simulations, c_puct, name
+        self.win_in_one = win_in_one
+
+    def scores(self, game: Game, states: list[State], rng: np.random.Generator) -> np.ndarray:
+        """What the player maximizes in each position, ``(B, n_actions)``: the root visit counts of its searches,
+        run together (or the priors, with no search)."""
+        if self.simulations == 0:
+            return evaluate_states(self.net, game, states)[0]
+        return search_batch(self.net, game, states, self.simulations, rng, self.c_puct, win_in_one=self.win_in_one)[0]
+
+    def moves(self, game: Game, states: list[State], seed: int = 0) -> list[list[int]]:
+        """For each position, every move the player may play there (ties are broken at random): the form
+        :func:`rlcourse.strength.exhaustive_check` asks for."""
+        from rlcourse.strength import argmax_moves
+
+        scores = self.scores(game, states, np.random.default_rng(seed))
+        return [argmax_moves(row, game.legal_mask(s)) for row, s in zip(scores, states)]
 
     def act(self, game: Game, state: State, rng: np.random.Generator) -> int:
-        def evaluator(s, _rng):
-            priors, values = evaluate_states(self.net, game, [s])
-            return priors[0], float(values[0])
-
-        counts = MCTS(game, evaluator, self.simulations, self.c_puct, "puct", rng=rng).search(state)
-        best = np.flatnonzero(counts == counts.max())
-        return int(rng.choice(best))
+        scores = self.scores(game, [state], rng)[0]
+        scores = np.where(game.legal_mask(state), scores, -np.inf)
+        best = np.flatnonzero(scores == scores.max())
+        return int(best[0] if len(best) == 1 else rng.choice(best))
 
 
 @dataclass
@@ -272,6 +344,20 @@ class Result:
         return {"algo": "alphazero", "game": self.config.game, "seed": self.config.seed,
                 "games_played": self.games_played, "wall_s": round(self.wall_s, 3),
                 "iterations": len(self.iterations), "config": asdict(self.config)}
+
+
+def learning_rate(config: Config, iteration: int) -> float:
+    r"""The learning rate of iteration ``iteration`` (from 0): a cosine from ``lr`` down to ``lr * lr_final``,
+    :math:`\eta_i = \eta\,(f + (1 - f)\,\tfrac12 (1 + \cos(\pi i / (I - 1))))`.
+
+    >>> config = Config(lr=1e-3, lr_final=0.1, iterations=3)
+    >>> [round(learning_rate(config, i), 6) for i in range(3)]
+    [0.001, 0.00055, 0.0001]
+    """
+    if config.iterations == 1:
+        return config.lr
+    f = config.lr_final
+    return config.lr * (f + (1 - f) * 0.5 * (1 + math.cos(math.pi * iteration / (config.iterations - 1))))
 
 
 def train(config: Config, callback: Callable[[Result], None] | None = None,
@@ -297,7 +383,8 @@ def train(config: Config, callback: Callable[[Result], None] | None = None,
     window: deque = deque(maxlen=config.window)
     result = Result(best, config)
     play = dict(simulations=config.simulations, c_puct=config.c_puct, dirichlet_alpha=config.dirichlet_alpha,
-                noise_weight=config.noise_weight, temperature_moves=config.temperature_moves)
+                noise_weight=config.noise_weight, temperature_moves=config.temperature_moves,
+                win_in_one=config.win_in_one)
     pool = None
     if config.workers > 1:
         import concurrent.futures
@@ -306,29 +393,31 @@ def train(config: Config, callback: Callable[[Result], None] | None = None,
         pool = concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=multiprocessing.get_context("spawn"))
     try:
         for iteration in range(config.iterations):
-            # 1-2. Self-play with the best network; targets with symmetries into the replay window.
+            # 1-2. Self-play with the best network; targets with symmetries into the replay window. The games are
+            # split into fixed chunks, each with its own seed: workers only decide where a chunk runs.
             best.eval()
-            shares = [config.games_per_iteration // config.workers + (w < config.games_per_iteration % config.workers)
-                      for w in range(config.workers)]
-            seeds = rng.integers(2**31, size=config.workers)
+            sizes = [config.games_per_chunk] * (config.games_per_iteration // config.games_per_chunk)
+            if config.games_per_iteration % config.games_per_chunk:
+                sizes.append(config.games_per_iteration % config.games_per_chunk)
+            seeds = [int(x) for x in rng.integers(2**31, size=len(sizes))]
             state_dict = {k: v.clone() for k, v in best.state_dict().items()}
-            if pool is None:
-                batches = [_self_play_task(config.game, best.kwargs, state_dict, shares[0], play, int(seeds[0]))]
-            else:
-                batches = list(pool.map(_self_play_task, [config.game] * config.workers,
-                                        [best.kwargs] * config.workers, [state_dict] * config.workers, shares,
-                                        [play] * config.workers, [int(s) for s in seeds]))
-            window.append(tuple(np.concatenate(parts) for parts in zip(*batches)))
+            tasks = ([config.game] * len(sizes), [best.kwargs] * len(sizes), [state_dict] * len(sizes), sizes,
+                     [play] * len(sizes), seeds)
+            chunks = list(map(_self_play_task, *tasks) if pool is None else pool.map(_self_play_task, *tasks))
+            window.append(tuple(np.concatenate(parts) for parts in zip(*chunks)))
             result.games_played += config.games_per_iteration
-            planes, pis, zs = (torch.as_tensor(np.concatenate(parts)) for parts in zip(*window))
+            planes, pis, zs, qs = (torch.as_tensor(np.concatenate(parts)) for parts in zip(*window))
+            targets = (1 - config.q_mix) * zs + config.q_mix * qs  # the value target: z, or z mixed with q
 
-            # 3. Training steps on the replay window.
+            # 3. Training steps on the replay window, at this iteration's learning rate.
+            for group in optimizer.param_groups:
+                group["lr"] = learning_rate(config, iteration)
             candidate.train()
             policy_losses, value_losses = [], []
             for _ in range(config.train_steps):
                 idx = torch.as_tensor(rng.integers(len(planes), size=min(config.batch_size, len(planes))))
                 logits, values = candidate(planes[idx])
-                value_loss = ((zs[idx] - values) ** 2).mean()
+                value_loss = ((targets[idx] - values) ** 2).mean()
                 policy_loss = -(pis[idx] * torch.log_softmax(logits, -1)).sum(-1).mean()
                 optimizer.zero_grad()
                 (value_loss + policy_loss).backward()
@@ -336,17 +425,21 @@ def train(config: Config, callback: Callable[[Result], None] | None = None,
                 policy_losses.append(policy_loss.item())
                 value_losses.append(value_loss.item())
 
-            # 4. The gate: the candidate replaces the best only if it beats it.
+            # 4. The gate (if on): the candidate replaces the best only if it beats it.
             candidate.eval()
-            wins, draws, losses = match(game, candidate, best, config.gate_games, config.gate_simulations, rng,
-                                        config.c_puct)
-            score = (wins + 0.5 * draws) / config.gate_games
-            accepted = score >= config.gate_threshold
+            wins = draws = losses = score = None
+            accepted = True
+            if config.gate:
+                wins, draws, losses = match(game, candidate, best, config.gate_games, config.gate_simulations, rng,
+                                            config.c_puct, win_in_one=config.win_in_one)
+                score = (wins + 0.5 * draws) / config.gate_games
+                accepted = score >= config.gate_threshold
             if accepted:
                 best.load_state_dict(candidate.state_dict())
             result.wall_s = time.perf_counter() - start
             result.iterations.append({"iteration": iteration + 1, "games_played": result.games_played,
-                                      "positions": len(planes), "policy_loss": float(np.mean(policy_losses)),
+                                      "positions": len(planes), "lr": learning_rate(config, iteration),
+                                      "policy_loss": float(np.mean(policy_losses)),
                                       "value_loss": float(np.mean(value_losses)), "gate_wins": wins,
                                       "gate_draws": draws, "gate_losses": losses, "gate_score": score,
                                       "accepted": accepted, "wall_s": result.wall_s})

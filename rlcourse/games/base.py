@@ -49,6 +49,14 @@ class Game(ABC):
     def legal_actions(self, state: State) -> np.ndarray:
         return np.flatnonzero(self.legal_mask(state))
 
+    def winning_actions(self, state: State) -> list[int]:
+        """The moves that win at once for the player to move (none once the game is over).
+
+        The generic version plays every legal move; games override it with a direct check.
+        """
+        return [int(a) for a in self.legal_actions(state)
+                if self.next_state(state, int(a)).winner == state.player]
+
     @abstractmethod
     def _play(self, board: np.ndarray, action: int, player: int) -> tuple[int, int]:
         """Put ``player``'s stone for ``action`` on a writable ``board``; return the (row, col) it landed on."""

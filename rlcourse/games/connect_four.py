@@ -44,6 +44,28 @@ class ConnectFour(Game):
                 return True
         return False
 
+    def winning_actions(self, state: State) -> list[int]:
+        if state.winner is not None:
+            return []
+        board, p, wins = state.board.tolist(), state.player, []
+        for col in range(7):
+            if board[0][col] != 0:
+                continue
+            row = 5
+            while board[row][col] != 0:
+                row -= 1
+            for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+                count = 1
+                for sign in (1, -1):
+                    r, c = row + sign * dr, col + sign * dc
+                    while 0 <= r < 6 and 0 <= c < 7 and board[r][c] == p:
+                        count += 1
+                        r, c = r + sign * dr, c + sign * dc
+                if count >= 4:
+                    wins.append(col)
+                    break
+        return wins
+
     def symmetries(self, planes, policy):
         return [(planes, policy), (np.ascontiguousarray(planes[:, :, ::-1]), np.ascontiguousarray(policy[::-1]))]
 

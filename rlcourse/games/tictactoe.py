@@ -20,6 +20,8 @@ from rlcourse.games.base import Game, State
 
 __all__ = ["TicTacToe"]
 
+_LINES = ((0, 1, 2), (3, 4, 5), (6, 7, 8), (0, 3, 6), (1, 4, 7), (2, 5, 8), (0, 4, 8), (2, 4, 6))
+
 
 class TicTacToe(Game):
     name, rows, cols, n_actions = "tictactoe", 3, 3, 9
@@ -39,6 +41,13 @@ class TicTacToe(Game):
         return bool((board[row] == p).all() or (board[:, col] == p).all()
                     or (row == col and (np.diag(board) == p).all())
                     or (row + col == 2 and (np.diag(board[:, ::-1]) == p).all()))
+
+    def winning_actions(self, state: State) -> list[int]:
+        if state.winner is not None:
+            return []
+        cells, p = state.board.reshape(-1).tolist(), state.player
+        return [a for a in range(9) if cells[a] == 0 and any(
+            all(cells[b] == p for b in line if b != a) for line in _LINES if a in line)]
 
     def symmetries(self, planes, policy):
         out = []
