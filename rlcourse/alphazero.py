@@ -138,17 +138,24 @@ def outcome_for(winner: int, player: int) -> float:
 
 def play_games(game: Game, nets: dict[int, PolicyValueNet], n_games: int, simulations: int, rng: np.random.Generator,
                c_puct: float = 1.5, dirichlet_alpha: float | None = None, noise_weight: float = 0.25,
-               temperature_moves: int = 0, first: list[int] | None = None, record: bool = False):
+               temperature_moves: int = 0, first: list[int] | None = None, record: bool = False,
+               openings: list[tuple[int, ...]] | None = None):
     """Play ``n_games`` games at once, every move chosen by a PUCT search, leaves evaluated in batches.
 
     ``nets`` maps a player (+1 moves first, -1 second) to the network searching for it,
     or to any player object with ``act(game, state, rng)`` (e.g. alpha-beta), which then
     moves without a network search; ``first[i]`` (default all +1) says which key's player
-    opens game ``i``, so an arena can alternate. Returns the winners (+1/-1/0: which key
-    won) and, if ``record``, the training examples ``(planes, pi, z)`` as arrays.
+    opens game ``i``, so an arena can alternate. ``openings[i]`` (default none) are moves
+    played before game ``i`` starts, as in :func:`rlcourse.arena.match_schedule` (they are
+    not recorded, and count towards ``temperature_moves``). Returns the winners (+1/-1/0:
+    which key won) and, if ``record``, the training examples ``(planes, pi, z)`` as arrays.
     """
+    from rlcourse.arena import opening_position
+
     first = first or [1] * n_games
-    states = [game.initial_state() for _ in range(n_games)]
+    if openings is not None and len(openings) != n_games:
+        raise ConfigError(f"play_games needs one opening per game: {n_games} games, {len(openings)} openings")
+    states = [opening_position(game, openings[i] if openings else ()) for i in range(n_games)]
     colour = list(first)  # the network (key of nets) that plays X in game i
     history: list[list[tuple[np.ndarray, np.ndarray, int]]] = [[] for _ in range(n_games)]
     searches = [MCTS(game, None, simulations, c_puct, "puct", dirichlet_alpha, noise_weight, rng) for _ in states]
@@ -229,15 +236,19 @@ def match(game: Game, net_a: PolicyValueNet, net_b: PolicyValueNet, games: int, 
 
 
 def match_player(game: Game, net: PolicyValueNet, opponent, games: int, simulations: int, seed: int = 0,
-                 c_puct: float = 1.5):
+                 c_puct: float = 1.5, random_plies: int = 0, openings: list[tuple[int, ...]] | None = None):
     """:class:`rlcourse.arena.ArenaResult` of ``net`` (PUCT, no noise, most visited move) against a player
-    object, the network opening the even-numbered games: the network's searches of all games run together."""
-    from rlcourse.arena import ArenaResult
+    object, the network's searches of all games run together. Who plays X from which opening is
+    :func:`rlcourse.arena.arena`'s (:func:`rlcourse.arena.match_schedule`, the same seed draws the same openings):
+    without openings the network opens the even-numbered games."""
+    from rlcourse.arena import ArenaResult, match_schedule
 
-    first = [1 if i % 2 == 0 else -1 for i in range(games)]
-    winners, _ = play_games(game, {1: net, -1: opponent}, games, simulations, np.random.default_rng(seed), c_puct,
-                            first=first)
-    return ArenaResult(sum(w == 1 for w in winners), sum(w == 0 for w in winners), sum(w == -1 for w in winners))
+    rng = np.random.default_rng(seed)
+    schedule = match_schedule(game, games, rng, random_plies, openings)
+    winners, _ = play_games(game, {1: net, -1: opponent}, games, simulations, rng, c_puct,
+                            first=[1 if a_first else -1 for _, a_first in schedule],
+                            openings=[opening for opening, _ in schedule])
+    return ArenaResult.from_outcomes(winners)
 
 
 class AlphaZeroPlayer:
