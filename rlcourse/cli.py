@@ -43,6 +43,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {value}")
+    return value
+
+
 def _hidden(text: str) -> tuple[int, ...]:
     try:
         return tuple(int(h) for h in text.split(","))
@@ -114,7 +124,9 @@ def _parser() -> argparse.ArgumentParser:
                          "evaluation's opponent and keep the best-scoring network as policy.pt (default: off, "
                          "keep the last best network)")
     az.add_argument("--eval-games", type=_positive_int, default=100,
-                    help="final evaluation games against minimax (tic-tac-toe) or alphabeta:4 (default: %(default)s)")
+                    help="final evaluation games against minimax (tic-tac-toe) or alphabeta:4, from random openings "
+                         "(1 ply for tic-tac-toe, 2 for Connect Four) each played twice with colours swapped, so an "
+                         "even number (default: %(default)s)")
     az.add_argument("--init", type=pathlib.Path, default=None, metavar="CHECKPOINT",
                     help="continue from the network in this checkpoint (same game and size) instead of random weights")
     az.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/alphazero-GAME-seedSEED)")
@@ -126,6 +138,13 @@ def _parser() -> argparse.ArgumentParser:
     ar.add_argument("player_a", help="random, minimax, alphabeta:DEPTH, mcts:SIMS, alphazero, or a checkpoint path")
     ar.add_argument("player_b", help="the opponent, in the same form")
     ar.add_argument("--games", type=_positive_int, default=100, help="games, A first in half of them (default: %(default)s)")
+    start = ar.add_mutually_exclusive_group()
+    start.add_argument("--random-plies", type=_non_negative_int, default=0, metavar="N",
+                       help="start each pair of games (colours swapped) from N random legal moves; --games must be "
+                            "even (default: %(default)s, every game from the empty board)")
+    start.add_argument("--openings", type=pathlib.Path, default=None, metavar="FILE",
+                       help="start each pair of games from an opening of FILE (one a line: moves separated by spaces "
+                            "or commas; # comments), cycled; --games must be even")
     ar.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
     ar.add_argument("--simulations", type=_positive_int, default=256,
                     help="MCTS simulations per move of a network player (default: %(default)s)")
@@ -175,24 +194,31 @@ def _config(args):
 
 #: Simulations per move of the trained network in ``train alphazero``'s final evaluation and ``--select-games``.
 FINAL_EVAL_SIMULATIONS = 128
+#: Random plies of each opening of the final evaluation (each opening played twice, colours swapped). Tic-tac-toe
+#: has 9 one-ply openings, all of them draws with perfect play, and leaves most of the game to play; Connect Four's
+#: 49 two-ply openings keep a game of 40 moves. Without them a deterministic agent replays a few games.
+FINAL_EVAL_RANDOM_PLIES = {"tictactoe": 1, "connect4": 2}
 
 
 def _train_alphazero(args) -> dict:
+    import numpy as np
     import torch
     from tqdm.auto import tqdm
 
     from rlcourse import alphazero
-    from rlcourse.arena import make_player
+    from rlcourse.arena import make_player, match_schedule
     from rlcourse.checkpoints import save
     from rlcourse.games import make_game
 
     module, config = _config(args)
+    game = make_game(args.game)
+    eval_plies = FINAL_EVAL_RANDOM_PLIES[args.game]
+    match_schedule(game, args.eval_games, np.random.default_rng(0), eval_plies)  # a bad --eval-games fails now
     torch.set_num_threads(1)
     out = args.out or pathlib.Path("runs") / f"alphazero-{args.game}-seed{args.seed}"
     bar = tqdm(total=config.iterations, unit="it", desc=f"alphazero {args.game}", disable=args.no_progress,
                file=sys.stderr)
 
-    game = make_game(args.game)
     opponent = "minimax" if args.game == "tictactoe" else "alphabeta:4"
     selection: list[dict] = []  # --select-games: the best network's score each time it changed
     selected = {"score": -1.0, "state": None, "iteration": 0}
@@ -227,13 +253,14 @@ def _train_alphazero(args) -> dict:
     if selected["state"] is not None:
         result.net.load_state_dict(selected["state"])
     final = alphazero.match_player(game, result.net, make_player(opponent, game), games=args.eval_games,
-                                   simulations=FINAL_EVAL_SIMULATIONS, seed=args.seed + 1)
-    summary = {**result.summary(), "final_eval": {"opponent": opponent, **final.as_dict()}}
+                                   simulations=FINAL_EVAL_SIMULATIONS, seed=args.seed + 1, random_plies=eval_plies)
+    final_eval = {"opponent": opponent, "random_plies": eval_plies, **final.as_dict()}
+    summary = {**result.summary(), "final_eval": final_eval}
     if selection:
         summary["selected_iteration"] = selected["iteration"]
     save(out / "policy.pt", result.net, algo="alphazero", env_id=args.game,
          config={k: (list(v) if isinstance(v, tuple) else v) for k, v in summary["config"].items()},
-         extra={"games_played": result.games_played, "wall_s": result.wall_s, "final_eval": final.as_dict(),
+         extra={"games_played": result.games_played, "wall_s": result.wall_s, "final_eval": final_eval,
                 "iterations": result.iterations, "init": None if args.init is None else str(args.init),
                 "init_extra": init_extra,
                 "selection": selection, "selected_iteration": selected["iteration"] if selection else None})
@@ -243,8 +270,8 @@ def _train_alphazero(args) -> dict:
         writer.writerows(result.iterations)
     summary["out"] = str(out)
     if not args.json:
-        print(f"{result.games_played} self-play games in {result.wall_s:.1f} s; against {opponent}: "
-              f"{final.wins} wins, {final.draws} draws, {final.losses} losses; wrote {out}/")
+        print(f"{result.games_played} self-play games in {result.wall_s:.1f} s; against {opponent} "
+              f"({eval_plies} random plies a pair of games): {final}; wrote {out}/")
     return summary
 
 
@@ -272,6 +299,29 @@ def shipped_agent(game_name: str) -> pathlib.Path:
     return path
 
 
+def _read_openings(path: pathlib.Path) -> list[tuple[int, ...]]:
+    """Openings from a text file: one a line, moves separated by spaces or commas; blanks and # comments skipped."""
+    from rlcourse.errors import ConfigError
+
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as err:
+        raise ConfigError(f"cannot read the openings file {str(path)!r}: {err.strerror or err}") from None
+    openings = []
+    for number, line in enumerate(lines, start=1):
+        moves = line.split("#")[0].replace(",", " ").split()
+        if not moves:
+            continue
+        try:
+            openings.append(tuple(int(m) for m in moves))
+        except ValueError:
+            raise ConfigError(f"{path}, line {number}: an opening is whole numbers (moves) separated by spaces or "
+                              f"commas, got {line.strip()!r}") from None
+    if not openings:
+        raise ConfigError(f"no openings in {str(path)!r}: write one a line, e.g. '3 3' for Connect Four")
+    return openings
+
+
 def _arena(args) -> dict:
     import torch
 
@@ -280,12 +330,17 @@ def _arena(args) -> dict:
 
     torch.set_num_threads(1)
     game = make_game(args.game)
+    openings = None if args.openings is None else _read_openings(args.openings)
     a, b = _network_player(args.player_a, game, args.simulations), _network_player(args.player_b, game, args.simulations)
-    result = arena(game, a, b, games=args.games, seed=args.seed)
+    result = arena(game, a, b, games=args.games, seed=args.seed, random_plies=args.random_plies, openings=openings)
     if not args.json:
-        print(f"{args.player_a} against {args.player_b} at {args.game}, {result.games} games: "
-              f"{result.wins} wins, {result.draws} draws, {result.losses} losses")
-    return {"game": args.game, "player_a": args.player_a, "player_b": args.player_b, **result.as_dict()}
+        start = (f" from {args.random_plies} random plies" if args.random_plies else
+                 f" from the openings of {args.openings}" if openings else "")
+        each = " (each opening twice, colours swapped)" if start else ", A first in half"
+        print(f"{args.player_a} against {args.player_b} at {args.game}, {result.games} games{start}{each}: {result}")
+    return {"game": args.game, "player_a": args.player_a, "player_b": args.player_b,
+            "random_plies": args.random_plies, "openings": None if args.openings is None else str(args.openings),
+            **result.as_dict()}
 
 
 def _play(args, input_fn=None) -> dict:
