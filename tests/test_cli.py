@@ -134,6 +134,8 @@ def test_train_alphazero_and_use_its_checkpoint(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert {"game", "seed", "games_played", "wall_s", "final_eval"} <= set(summary)
     assert summary["final_eval"]["games"] == 2 and summary["final_eval"]["opponent"] == "minimax"
+    assert summary["final_eval"]["random_plies"] == 1 and sum(summary["final_eval"]["pairs"]) == 1
+    assert len(summary["final_eval"]["score_interval"]) == 2
     assert (out / "policy.pt").is_file() and (out / "iterations.csv").is_file()
     assert main(["arena", "--game", "tictactoe", str(out / "policy.pt"), "random", "--games", "2",
                  "--simulations", "4", "--json"]) == 0
