@@ -70,7 +70,7 @@ def make_player(spec: str, game: Game | None = None):
 
 
 def play_game(game: Game, first, second, rng: np.random.Generator, opening: Sequence[int] = ()) -> int:
-    """Play one game from the position after ``opening``; +1 if ``first`` (X) won, -1 if ``second`` (O) won, 0 a draw."""
+    """Play one game from the position after ``opening``; +1 if ``first`` (X) won, -1 if ``second`` won, 0 a draw."""
     state = opening_position(game, opening)
     players = {1: first, -1: second}
     while state.winner is None:
@@ -91,6 +91,15 @@ def _wins_at_once(game: Game, state: State) -> bool:
     return any(game.next_state(state, a).winner == state.player for a in game.legal_actions(state))
 
 
+def _check_plies(game: Game, plies) -> None:
+    if not isinstance(plies, (int, np.integer)) or plies < 0:
+        raise ConfigError(f"the random plies of an opening must be a whole number >= 0, got {plies!r}")
+    cells = game.rows * game.cols
+    if plies > cells - 2:
+        raise ConfigError(f"{game.name} allows at most {cells - 2} random plies before a game (the game must still "
+                          f"be open, with at least two moves left); got {plies}")
+
+
 def random_openings(game: Game, n: int, plies: int, rng: np.random.Generator) -> list[tuple[int, ...]]:
     """``n`` openings of ``plies`` uniformly random legal moves each, drawn from ``rng``.
 
@@ -102,12 +111,7 @@ def random_openings(game: Game, n: int, plies: int, rng: np.random.Generator) ->
     >>> random_openings(ConnectFour(), 3, 2, np.random.default_rng(0))
     [(5, 4), (3, 1), (2, 0)]
     """
-    if not isinstance(plies, (int, np.integer)) or plies < 0:
-        raise ConfigError(f"the random plies of an opening must be a whole number >= 0, got {plies!r}")
-    cells = game.rows * game.cols
-    if plies > cells - 2:
-        raise ConfigError(f"{game.name} allows at most {cells - 2} random plies before a game (the game must still "
-                          f"be open, with at least two moves left); got {plies}")
+    _check_plies(game, plies)
     openings: list[tuple[int, ...]] = []
     tries = 0
     while len(openings) < n:
@@ -139,6 +143,7 @@ def match_schedule(game: Game, games: int, rng: np.random.Generator, random_plie
     """
     if not isinstance(games, (int, np.integer)) or games < 1:
         raise ConfigError(f"games must be a positive whole number, got {games!r}")
+    _check_plies(game, random_plies)
     if random_plies and openings is not None:
         raise ConfigError("give random plies or a list of openings, not both")
     if not random_plies and openings is None:
