@@ -32,7 +32,7 @@ import numpy as np
 from rlcourse.errors import ConfigError, IllegalMoveError
 from rlcourse.games.base import Game, State
 
-__all__ = ["RandomPlayer", "make_player", "play_game", "random_openings", "match_schedule", "elo_difference",
+__all__ = ["RandomPlayer", "make_player", "play_game", "opening_position", "random_openings", "match_schedule", "elo_difference",
            "ArenaResult", "arena"]
 
 Z95 = 1.959963984540054
