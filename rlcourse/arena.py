@@ -32,8 +32,8 @@ import numpy as np
 from rlcourse.errors import ConfigError, IllegalMoveError
 from rlcourse.games.base import Game, State
 
-__all__ = ["RandomPlayer", "make_player", "play_game", "opening_position", "random_openings", "match_schedule", "elo_difference",
-           "ArenaResult", "arena"]
+__all__ = ["RandomPlayer", "make_player", "play_game", "opening_position", "random_openings", "match_schedule",
+           "elo_difference", "ArenaResult", "arena"]
 
 Z95 = 1.959963984540054
 """The standard normal's 97.5% quantile: a two-sided 95% interval is the estimate plus or minus Z95 standard errors."""
