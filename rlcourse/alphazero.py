@@ -85,9 +85,9 @@ class Config:
     """Training steps per iteration."""
     window: int = 4
     """Iterations of self-play kept in the replay window."""
-    q_mix: float = 0.0
+    q_mix: float = 0.5
     r"""Weight :math:`m` of the root value in the value target, :math:`(1 - m) z + m \hat q` (0: the outcome alone)."""
-    gate: bool = True
+    gate: bool = False
     """Whether a trained network must beat the best one to replace it (AlphaGo Zero); off, every trained network
     plays the next iteration's games (AlphaZero)."""
     gate_games: int = 20
@@ -197,18 +197,26 @@ def search_batch(net: PolicyValueNet, game: Game, states: list[State], simulatio
 def play_games(game: Game, nets: dict[int, PolicyValueNet], n_games: int, simulations: int, rng: np.random.Generator,
                c_puct: float = 1.5, dirichlet_alpha: float | None = None, noise_weight: float = 0.25,
                temperature_moves: int = 0, first: list[int] | None = None, record: bool = False,
-               win_in_one: bool = False):
+               win_in_one: bool = False, openings: list[tuple[int, ...]] | None = None):
     """Play ``n_games`` games at once, every move chosen by a PUCT search, leaves evaluated in batches.
 
     ``nets`` maps a player (+1 moves first, -1 second) to the network searching for it,
     or to any player object with ``act(game, state, rng)`` (e.g. alpha-beta), which then
     moves without a network search; ``first[i]`` (default all +1) says which key's player
-    opens game ``i``, so an arena can alternate. Returns the winners (+1/-1/0: which key
-    won) and, if ``record``, the training examples ``(planes, pi, z, q)`` as arrays: each position (with its
-    symmetries), the root's visit distribution, the final outcome and the root value, both for the mover there.
+    opens game ``i``, so an arena can alternate. ``openings[i]`` (default none) are moves
+    played before game ``i`` starts, as in :func:`rlcourse.arena.match_schedule` (they are
+    not recorded, and count towards ``temperature_moves``). ``win_in_one`` is
+    :func:`search_batch`'s. Returns the winners (+1/-1/0: which key won) and, if ``record``,
+    the training examples ``(planes, pi, z, q)`` as arrays: each position (with its
+    symmetries), the root's visit distribution, the final outcome and the root value, both
+    for the mover there.
     """
+    from rlcourse.arena import opening_position
+
     first = first or [1] * n_games
-    states = [game.initial_state() for _ in range(n_games)]
+    if openings is not None and len(openings) != n_games:
+        raise ConfigError(f"play_games needs one opening per game: {n_games} games, {len(openings)} openings")
+    states = [opening_position(game, openings[i] if openings else ()) for i in range(n_games)]
     colour = list(first)  # the network (key of nets) that plays X in game i
     history: list[list[tuple[np.ndarray, np.ndarray, int, float]]] = [[] for _ in range(n_games)]
     while True:
@@ -281,15 +289,20 @@ def match(game: Game, net_a: PolicyValueNet, net_b: PolicyValueNet, games: int, 
 
 
 def match_player(game: Game, net: PolicyValueNet, opponent, games: int, simulations: int, seed: int = 0,
-                 c_puct: float = 1.5, win_in_one: bool = False):
+                 c_puct: float = 1.5, random_plies: int = 0, openings: list[tuple[int, ...]] | None = None,
+                 win_in_one: bool = False):
     """:class:`rlcourse.arena.ArenaResult` of ``net`` (PUCT, no noise, most visited move) against a player
-    object, the network opening the even-numbered games: the network's searches of all games run together."""
-    from rlcourse.arena import ArenaResult
+    object, the network's searches of all games run together. Who plays X from which opening is
+    :func:`rlcourse.arena.arena`'s (:func:`rlcourse.arena.match_schedule`, the same seed draws the same openings):
+    without openings the network opens the even-numbered games."""
+    from rlcourse.arena import ArenaResult, match_schedule
 
-    first = [1 if i % 2 == 0 else -1 for i in range(games)]
-    winners, _ = play_games(game, {1: net, -1: opponent}, games, simulations, np.random.default_rng(seed), c_puct,
-                            first=first, win_in_one=win_in_one)
-    return ArenaResult(sum(w == 1 for w in winners), sum(w == 0 for w in winners), sum(w == -1 for w in winners))
+    rng = np.random.default_rng(seed)
+    schedule = match_schedule(game, games, rng, random_plies, openings)
+    winners, _ = play_games(game, {1: net, -1: opponent}, games, simulations, rng, c_puct,
+                            first=[1 if a_first else -1 for _, a_first in schedule],
+                            openings=[opening for opening, _ in schedule], win_in_one=win_in_one)
+    return ArenaResult.from_outcomes(winners)
 
 
 class AlphaZeroPlayer:

@@ -6,6 +6,15 @@ from rlcourse import alphazero, checkpoints
 from rlcourse.arena import RandomPlayer, arena
 from rlcourse.errors import CheckpointError, ConfigError
 from rlcourse.games import ConnectFour, TicTacToe
+from rlcourse.mcts import MCTS
+from rlcourse.strength import exhaustive_check
+
+
+def position(game, moves):
+    s = game.initial_state()
+    for a in moves:
+        s = game.next_state(s, a)
+    return s
 
 
 def test_evaluate_states_masks_illegal_moves():
@@ -22,30 +31,83 @@ def test_evaluate_states_masks_illegal_moves():
 def test_self_play_records_targets_from_each_movers_view():
     game = TicTacToe()
     net = alphazero.make_net(game, alphazero.Config())
-    winners, (planes, pis, zs) = alphazero.play_games(game, {1: net, -1: net}, 4, 8, np.random.default_rng(0),
-                                                      dirichlet_alpha=1.0, temperature_moves=9, record=True)
-    assert planes.shape[1:] == (2, 3, 3) and len(planes) == len(pis) == len(zs)
+    winners, (planes, pis, zs, qs) = alphazero.play_games(game, {1: net, -1: net}, 4, 8, np.random.default_rng(0),
+                                                          dirichlet_alpha=1.0, temperature_moves=9, record=True)
+    assert planes.shape[1:] == (2, 3, 3) and len(planes) == len(pis) == len(zs) == len(qs)
     assert len(planes) % 8 == 0  # every position with its 8 symmetries
     np.testing.assert_allclose(pis.sum(1), 1.0, rtol=1e-5)
-    assert set(np.unique(zs)) <= {-1.0, 0.0, 1.0}
-    # the first position of a game X won has z = +1 for X, the mover there
-    first_positions = planes[::8]
-    assert np.all(first_positions[0] == 0)
+    assert set(np.unique(zs)) <= {-1.0, 0.0, 1.0} and np.all(np.abs(qs) <= 1)
+    assert np.all(planes[0] == 0)  # the first example of the first game is the empty board...
+    assert zs[0] == (1.0 if winners[0] == 1 else -1.0 if winners[0] == -1 else 0.0)  # ...with X's outcome
+    assert np.all(qs[:8] == qs[0])  # a position's symmetries share its root value
+
+
+def test_search_batch_is_the_single_search_run_side_by_side():
+    game = ConnectFour()
+    net = alphazero.make_net(game, alphazero.Config(game="connect4", channels=8, blocks=1))
+    states = [position(game, moves) for moves in [(), (3,), (3, 3, 2), (0, 6, 1, 5)]]
+
+    def evaluator(s, _rng):
+        priors, values = alphazero.evaluate_states(net, game, [s])
+        return priors[0], float(values[0])
+
+    one_by_one = [MCTS(game, evaluator, 24, 1.5, "puct", rng=np.random.default_rng(1)).search(s) for s in states]
+    for s, expected in zip(states, one_by_one):
+        counts, q = alphazero.search_batch(net, game, [s], 24, np.random.default_rng(1))
+        np.testing.assert_array_equal(counts[0], expected)
+        assert -1 <= q[0] <= 1
+    together, _ = alphazero.search_batch(net, game, states, 24, np.random.default_rng(1))
+    assert together.shape == (4, 7) and np.all(together.sum(1) == 24)
+
+
+@pytest.mark.parametrize("game, moves, best", [
+    (TicTacToe(), (0, 3, 1, 4), 2), (TicTacToe(), (0, 4, 8, 2), 6),  # a win in one; a block
+    (ConnectFour(), (0, 0, 1, 1, 2, 2), 3), (ConnectFour(), (0, 3, 0, 4, 6, 5), 2),
+    (ConnectFour(), (6, 2, 0, 2, 0, 2), 2),
+])
+def test_win_in_one_takes_wins_and_blocks_threats_whatever_the_network(game, moves, best):
+    s = position(game, moves)
+    for seed in range(3):  # untrained networks of three seeds, a small search
+        net = alphazero.make_net(game, alphazero.Config(game=game.name, channels=8, blocks=1), seed=seed)
+        player = alphazero.AlphaZeroPlayer(net, 16, win_in_one=True)
+        assert player.act(game, s, np.random.default_rng(0)) == best
+
+
+def test_same_network_for_any_worker_count():
+    config = dict(seed=3, iterations=2, games_per_iteration=40, games_per_chunk=16, train_steps=5, simulations=8)
+    one = alphazero.train(alphazero.Config(**config, workers=1)).net.state_dict()
+    two = alphazero.train(alphazero.Config(**config, workers=2)).net.state_dict()
+    assert all(torch.equal(one[k], two[k]) for k in one)
 
 
 def test_alphazero_learns_tictactoe_quickly():
-    config = alphazero.Config(seed=0, iterations=4, games_per_iteration=48, train_steps=100, gate_games=10, workers=1)
+    """A short run: judged against perfect play in every reachable position, not against one opponent."""
+    game, table = TicTacToe(), {}
+    config = alphazero.Config(seed=0, iterations=5, games_per_iteration=48, train_steps=100, workers=1)
     result = alphazero.train(config)
-    assert result.games_played == 192 and len(result.iterations) == 4
+    assert result.games_played == 240 and len(result.iterations) == 5
     assert result.iterations[-1]["value_loss"] < result.iterations[0]["value_loss"]
-    game = TicTacToe()
-    versus_random = arena(game, alphazero.AlphaZeroPlayer(result.net, 32), RandomPlayer(), games=20, seed=0)
-    assert versus_random.losses == 0 and versus_random.wins >= 14
-    # a win in one: X holds 0 and 1 and must play 2
-    s = game.initial_state()
-    for a in (0, 3, 1, 4):
-        s = game.next_state(s, a)
-    assert alphazero.AlphaZeroPlayer(result.net, 16).act(game, s, np.random.default_rng(0)) == 2
+
+    def errors(net, simulations):
+        player = alphazero.AlphaZeroPlayer(net, simulations)
+        return exhaustive_check(game, lambda states: player.moves(game, states), table).errors
+
+    untrained = alphazero.make_net(game, config)
+    # Measured on seeds 0-5: untrained 100-136 errors alone and 54-167 with search; trained 6-13 and 0-4.
+    assert errors(result.net, 0) < errors(untrained, 0) / 4
+    assert errors(result.net, 32) <= 12
+
+
+def test_the_gate_keeps_the_best_network_when_on():
+    config = alphazero.Config(seed=0, iterations=2, games_per_iteration=8, simulations=4, train_steps=2, gate=True,
+                              gate_games=4, gate_simulations=4, gate_threshold=1.0, workers=1)
+    result = alphazero.train(config)
+    untrained = alphazero.make_net(TicTacToe(), config)
+    rows = result.iterations
+    assert all(row["gate_wins"] + row["gate_draws"] + row["gate_losses"] == 4 for row in rows)
+    assert all(row["accepted"] == (row["gate_score"] >= 1.0) for row in rows)
+    if not any(row["accepted"] for row in rows):  # a score of 1.0 is needed: the untrained network stays
+        assert all(torch.equal(a, b) for a, b in zip(result.net.state_dict().values(), untrained.state_dict().values()))
 
 
 def test_checkpoint_refuses_another_games_network(tmp_path):
@@ -61,6 +123,7 @@ def test_checkpoint_refuses_another_games_network(tmp_path):
 @pytest.mark.parametrize("kwargs, message", [
     ({"game": "go"}, "unknown game 'go'"), ({"simulations": 0}, "simulations must be a positive integer"),
     ({"gate_threshold": 1.5}, r"gate_threshold must be in \[0, 1\]"), ({"lr": 0}, "must be positive"),
+    ({"q_mix": 2}, r"q_mix must be in \[0, 1\]"), ({"games_per_chunk": 0}, "games_per_chunk must be a positive"),
 ])
 def test_bad_config(kwargs, message):
     with pytest.raises(ConfigError, match=message):

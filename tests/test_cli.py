@@ -6,6 +6,7 @@ import sys
 
 import pytest
 
+from rlcourse import alphazero
 from rlcourse.checkpoints import save
 from rlcourse.cli import main
 from rlcourse.nets import CategoricalPolicy
@@ -134,6 +135,8 @@ def test_train_alphazero_and_use_its_checkpoint(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert {"game", "seed", "games_played", "wall_s", "final_eval"} <= set(summary)
     assert summary["final_eval"]["games"] == 2 and summary["final_eval"]["opponent"] == "minimax"
+    assert summary["final_eval"]["random_plies"] == 1 and sum(summary["final_eval"]["pairs"]) == 1
+    assert len(summary["final_eval"]["score_interval"]) == 2
     assert (out / "policy.pt").is_file() and (out / "iterations.csv").is_file()
     assert main(["arena", "--game", "tictactoe", str(out / "policy.pt"), "random", "--games", "2",
                  "--simulations", "4", "--json"]) == 0
@@ -155,18 +158,14 @@ def test_train_alphazero_and_use_its_checkpoint(tmp_path, capsys):
     assert record["init"] == str(out / "policy.pt")
     assert record["init_extra"]["games_played"] == load(out / "policy.pt")["extra"]["games_played"]
 
-    # --select-games: each accepted network plays the yardstick; the checkpoint records the choice.
-    chosen = tmp_path / "chosen"
-    assert main(["train", "alphazero", "--game", "tictactoe", "--budget", "2", "--simulations", "4", "--workers", "1",
-                 "--eval-games", "2", "--select-games", "2", "--out", str(chosen), "--json", "--no-progress"]) == 0
-    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    record = load(chosen / "policy.pt")["extra"]
-    assert all(row["games"] == 2 for row in record["selection"])
-    assert record["selected_iteration"] in [row["iteration"] for row in record["selection"]] + [None]
+    # The checkpoint records the command that made it, and the settings its search was trained with.
+    assert record["command"] == ("rlcourse train alphazero --game tictactoe --budget 1 --simulations 4 --workers 1 "
+                                 f"--eval-games 2 --init {out / 'policy.pt'} --out {more} --json --no-progress")
+    assert load(more / "policy.pt")["config"]["q_mix"] == alphazero.Config.q_mix
     assert main(["train", "alphazero", "--game", "connect4", "--budget", "1", "--init", str(out / "policy.pt"),
                  "--no-progress"]) == 2
     assert "holds a policy for tictactoe, not connect4" in capsys.readouterr().err
-    assert main(["train", "alphazero", "--game", "tictactoe", "--select-games", "-1", "--no-progress"]) == 2
+    assert main(["train", "alphazero", "--game", "tictactoe", "--budget", "-1", "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "expected a positive whole number, got -1" in err[0]
 
