@@ -120,9 +120,9 @@ class Config:
 
 #: Settings for Connect Four (tic-tac-toe's are the defaults).
 PRESETS = {
-    "connect4": dict(iterations=40, games_per_iteration=128, simulations=64, dirichlet_alpha=1.0,
+    "connect4": dict(iterations=50, games_per_iteration=128, simulations=64, dirichlet_alpha=1.0,
                      temperature_moves=10, channels=64, blocks=4, train_steps=400, batch_size=256, window=8,
-                     gate_games=40, gate_simulations=64, workers=2),
+                     lr_final=0.1, win_in_one=True, gate_games=40, gate_simulations=64, workers=2),
 }
 
 

@@ -224,11 +224,13 @@ def _train_alphazero(args) -> dict:
         bar.update(1)
         last = result.iterations[-1]
         bar.set_postfix(games=result.games_played, value_loss=f"{last['value_loss']:.3f}", refresh=False)
-        # The network after every iteration: an interrupted run keeps its work.
-        save(out / "latest.pt", result.net, algo="alphazero", env_id=args.game,
-             config={k: (list(v) if isinstance(v, tuple) else v) for k, v in result.summary()["config"].items()},
-             extra={"iteration": last["iteration"], "games_played": result.games_played, "wall_s": result.wall_s,
-                    "command": command})
+        # The network after every iteration: an interrupted run keeps its work, and the snapshots show the run.
+        record = dict(algo="alphazero", env_id=args.game,
+                      config={k: (list(v) if isinstance(v, tuple) else v) for k, v in result.summary()["config"].items()},
+                      extra={"iteration": last["iteration"], "games_played": result.games_played,
+                             "wall_s": result.wall_s, "command": command})
+        save(out / "latest.pt", result.net, **record)
+        save(out / "iterations" / f"{last['iteration']:04d}.pt", result.net, **record)
 
     try:
         initial, init_extra = None, None
