@@ -67,6 +67,10 @@ class Config:
     r"""Weight :math:`\varepsilon` of the root noise."""
     temperature_moves: int = 9
     """Moves per game drawn in proportion to the visit counts; later ones are the most visited."""
+    opening_plies: int = 2
+    """Each self-play game opens with :math:`k` uniformly random moves, :math:`k` drawn uniformly from 0 to this
+    (not recorded as examples): positions that the network itself would rarely play into, such as an opponent's
+    bad reply, get played out and learned too."""
     win_in_one: bool = False
     """Value a leaf whose mover can win with the next move exactly, without the network (see :func:`search_batch`)."""
     channels: int = 32
@@ -108,8 +112,8 @@ class Config:
         check_positive(self, ("iterations", "games_per_iteration", "simulations", "channels", "batch_size",
                               "train_steps", "window", "gate_games", "gate_simulations", "games_per_chunk",
                               "workers"))
-        if self.blocks < 0 or self.temperature_moves < 0:
-            raise ConfigError("blocks and temperature_moves must not be negative")
+        if self.blocks < 0 or self.temperature_moves < 0 or self.opening_plies < 0:
+            raise ConfigError("blocks, temperature_moves and opening_plies must not be negative")
         check_unit_interval("noise_weight", self.noise_weight)
         check_unit_interval("gate_threshold", self.gate_threshold)
         check_unit_interval("q_mix", self.q_mix)
@@ -120,9 +124,10 @@ class Config:
 
 #: Settings for Connect Four (tic-tac-toe's are the defaults).
 PRESETS = {
-    "connect4": dict(iterations=50, games_per_iteration=128, simulations=64, dirichlet_alpha=1.0,
+    "connect4": dict(iterations=40, games_per_iteration=128, simulations=64, dirichlet_alpha=1.0,
                      temperature_moves=10, channels=64, blocks=4, train_steps=400, batch_size=256, window=8,
-                     lr_final=0.1, win_in_one=True, gate_games=40, gate_simulations=64, workers=2),
+                     lr_final=0.1, win_in_one=True, opening_plies=4, gate_games=40, gate_simulations=64,
+                     workers=2),
 }
 
 
@@ -266,9 +271,16 @@ def _self_play_task(game_name: str, net_kwargs: dict, state_dict: dict, n_games:
         net = PolicyValueNet(**net_kwargs)
         net.load_state_dict(state_dict)
         net.eval()
-        _, examples = play_games(game, {1: net, -1: net}, n_games, config["simulations"], np.random.default_rng(seed),
-                                 config["c_puct"], config["dirichlet_alpha"], config["noise_weight"],
-                                 config["temperature_moves"], record=True, win_in_one=config["win_in_one"])
+        rng = np.random.default_rng(seed)
+        openings = None
+        if config["opening_plies"]:  # game i opens with k_i ~ U{0, ..., opening_plies} uniformly random moves
+            from rlcourse.arena import random_openings
+
+            openings = [random_openings(game, 1, k, rng)[0] if k else ()
+                        for k in rng.integers(config["opening_plies"] + 1, size=n_games)]
+        _, examples = play_games(game, {1: net, -1: net}, n_games, config["simulations"], rng, config["c_puct"],
+                                 config["dirichlet_alpha"], config["noise_weight"], config["temperature_moves"],
+                                 record=True, win_in_one=config["win_in_one"], openings=openings)
     finally:
         torch.set_num_threads(threads)
     return examples
@@ -397,7 +409,7 @@ def train(config: Config, callback: Callable[[Result], None] | None = None,
     result = Result(best, config)
     play = dict(simulations=config.simulations, c_puct=config.c_puct, dirichlet_alpha=config.dirichlet_alpha,
                 noise_weight=config.noise_weight, temperature_moves=config.temperature_moves,
-                win_in_one=config.win_in_one)
+                win_in_one=config.win_in_one, opening_plies=config.opening_plies)
     pool = None
     if config.workers > 1:
         import concurrent.futures

@@ -86,11 +86,6 @@ def opening_position(game: Game, opening: Sequence[int]) -> State:
     return state
 
 
-def _wins_at_once(game: Game, state: State) -> bool:
-    """Whether the player to move has a move that wins on the spot."""
-    return any(game.next_state(state, a).winner == state.player for a in game.legal_actions(state))
-
-
 def _check_plies(game: Game, plies) -> None:
     if not isinstance(plies, (int, np.integer)) or plies < 0:
         raise ConfigError(f"the random plies of an opening must be a whole number >= 0, got {plies!r}")
@@ -123,7 +118,7 @@ def random_openings(game: Game, n: int, plies: int, rng: np.random.Generator) ->
         while len(moves) < plies and state.winner is None:
             moves.append(int(rng.choice(game.legal_actions(state))))
             state = game.next_state(state, moves[-1])
-        if state.winner is None and not _wins_at_once(game, state):
+        if state.winner is None and not game.winning_actions(state):
             openings.append(tuple(moves))
     return openings
 
