@@ -1,6 +1,6 @@
 """AlphaZero on tic-tac-toe, judged exhaustively by perfect play, seed by seed.
 
-    python benchmarks/ttt_perfect_play.py [--seeds 10] [--simulations 64]
+    python benchmarks/ttt_perfect_play.py [--seeds 10] [--first-seed 0] [--simulations 64]
 
 For each seed, trains ``rlcourse.alphazero`` with the tic-tac-toe defaults
 (``Config(seed=SEED)``, two worker processes) and checks the trained player in
@@ -33,12 +33,14 @@ from rlcourse.strength import exhaustive_check  # noqa: E402
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--first-seed", type=int, default=0, help="seeds first-seed, ..., first-seed + seeds - 1")
     parser.add_argument("--simulations", type=int, default=alphazero.ARENA_SIMULATIONS["tictactoe"])
     args = parser.parse_args()
     torch.set_num_threads(1)
     game, table = TicTacToe(), {}
     rows, perfect_search, perfect_raw, seconds = [], 0, 0, []
-    for seed in range(args.seeds):
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    for seed in seeds:
         config = alphazero.Config(seed=seed)
         start = time.perf_counter()
         result = alphazero.train(config)
@@ -57,7 +59,7 @@ def main() -> None:
                                "simulations) / positions", "errors, network alone / positions"], rows)
     body = f"""## AlphaZero on tic-tac-toe, checked exhaustively against perfect play
 
-Command: `python benchmarks/ttt_perfect_play.py --seeds {args.seeds} --simulations {args.simulations}`
+Command: `python benchmarks/ttt_perfect_play.py --seeds {args.seeds} --first-seed {args.first_seed} --simulations {args.simulations}`
 Machine: {machine()}.
 
 Every position reachable with the trained player as X or as O against any opponent; an error is a position
@@ -66,12 +68,13 @@ worker processes.
 
 {table_md}
 
-Perfect with search: **{perfect_search}/{args.seeds}** seeds (goal: at least 9 of 10); the network alone:
+Perfect with search: **{perfect_search}/{args.seeds}** seeds ({seeds.start} to {seeds.stop - 1}; goal: at least 9
+of 10); the network alone:
 {perfect_raw}/{args.seeds}. Median training time {seconds[len(seconds) // 2]:.0f} s, longest {seconds[-1]:.0f} s
 (budget: 120 s on 2 cores).
 """
     print(body)
-    write_section("ttt_perfect_play", body)
+    write_section(f"ttt_perfect_play_seeds{seeds.start}-{seeds.stop - 1}", body)
 
 
 if __name__ == "__main__":
