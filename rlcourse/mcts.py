@@ -103,7 +103,11 @@ class Node:
 
 
 class RandomPlayouts:
-    """The pure-MCTS evaluator: uniform priors over legal moves, value of one random playout to the leaf's mover."""
+    """The pure-MCTS evaluator: uniform priors over legal moves, value of one random playout to the leaf's mover.
+
+    The playout is the game's :meth:`~rlcourse.games.Game.random_playout`, which runs on
+    bitboards: it is most of a pure search's time.
+    """
 
     def __init__(self, game: Game):
         self.game = game
@@ -111,10 +115,8 @@ class RandomPlayouts:
     def __call__(self, state: State, rng: np.random.Generator) -> tuple[np.ndarray, float]:
         legal = self.game.legal_mask(state)
         priors = legal / legal.sum()
-        s = state
-        while s.winner is None:
-            s = self.game.next_state(s, int(rng.choice(np.flatnonzero(self.game.legal_mask(s)))))
-        value = 0.0 if s.winner == 0 else (1.0 if s.winner == state.player else -1.0)
+        winner = self.game.random_playout(state, rng)
+        value = 0.0 if winner == 0 else (1.0 if winner == state.player else -1.0)
         return priors, value
 
 
@@ -145,22 +147,39 @@ class MCTS:
         self.root: Node | None = None
 
     def _expand(self, node: Node, priors: np.ndarray) -> None:
-        node.children = {int(a): Node(None, float(priors[a]), int(a)) for a in self.game.legal_actions(node.state)}
-
-    def _score(self, parent: Node, child: Node) -> float:
-        if self.rule == "uct":
-            return uct_score(child.q, parent.visits, child.visits, self.c)
-        return puct_score(child.q, child.prior, parent.visits, child.visits, self.c)
+        """Create ``node``'s children, in a random order: :meth:`_select_child` keeps the first of equal scores,
+        so this one shuffle breaks every tie at this node at random (as OpenSpiel's MCTS does)."""
+        actions = self.game.legal_actions(node.state).tolist()
+        self.rng.shuffle(actions)
+        p = priors.tolist()
+        node.children = {a: Node(None, p[a], a) for a in actions}
 
     def _select_child(self, node: Node) -> Node:
-        best, best_score = [], -math.inf
-        for child in node.children.values():
-            score = self._score(node, child)
-            if score > best_score:
-                best, best_score = [child], score
-            elif score == best_score:
-                best.append(child)
-        return best[0] if len(best) == 1 else best[self.rng.integers(len(best))]
+        r"""The child of highest :func:`uct_score` or :func:`puct_score` (the first one, among equals).
+
+        The scores are those functions written out in the loop, term for term (the tests
+        check they agree): a search spends much of its time here, and a call per child
+        costs more than the arithmetic. The parent's terms (:math:`\ln N`, :math:`\sqrt N`)
+        are computed once, and UCT stops at the first unvisited child (its score is infinite).
+        """
+        best, best_score, c = None, -math.inf, self.c
+        if self.rule == "uct":
+            log_n = math.log(node.visits)
+            for child in node.children.values():
+                n = child.visits
+                if n == 0:
+                    return child
+                score = child.value_sum / n + c * math.sqrt(log_n / n)
+                if score > best_score:
+                    best, best_score = child, score
+        else:
+            sqrt_n = math.sqrt(node.visits)
+            for child in node.children.values():
+                n = child.visits
+                score = (child.value_sum / n if n else 0.0) + c * child.prior * sqrt_n / (1 + n)
+                if score > best_score:
+                    best, best_score = child, score
+        return best
 
     def start(self, state: State, priors: np.ndarray) -> Node:
         """Make a new root for ``state`` with the evaluator's ``priors`` (noised if Dirichlet noise is on)."""

@@ -104,3 +104,131 @@ def test_symmetries_map_legal_policies_to_legal_policies(game):
         empty = (b.sum(0) == 0)
         legal = empty.reshape(-1) if isinstance(game, TicTacToe) else empty[0]
         assert np.array_equal(p.astype(bool), legal)
+
+
+# --- the bitboard rules against the readable numpy ones -------------------------------------------------------
+
+def reference_next(game, board, player, action):
+    """The numpy rules the games had before bitboards: where the stone lands, and whether it wins."""
+    board = board.copy()
+    if isinstance(game, ConnectFour):
+        row, col = int(np.flatnonzero(board[:, action] == 0)[-1]), action  # the lowest empty cell
+    else:
+        row, col = divmod(action, 3)
+    board[row, col] = player
+    return board, game._wins_through(board, row, col)
+
+
+def bits_of(game, board, player):
+    """A player's stones as the game's bit set, from a numpy board (the layouts in the games' docstrings)."""
+    bits = 0
+    for row, col in zip(*np.nonzero(board == player)):
+        bits |= 1 << (7 * col + 5 - row if isinstance(game, ConnectFour) else 3 * row + col)
+    return bits
+
+
+def random_states(game, games, seed):
+    """Every position of ``games`` random games (finished ones included)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(games):
+        s = game.initial_state()
+        yield s
+        while s.winner is None:
+            s = game.next_state(s, int(rng.choice(game.legal_actions(s))))
+            yield s
+
+
+@pytest.mark.parametrize("game", [TicTacToe(), ConnectFour()])
+def test_bitboard_rules_agree_with_the_numpy_rules_on_random_games(game):
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        s, board, player = game.initial_state(), np.zeros((game.rows, game.cols), np.int8), 1
+        while s.winner is None:
+            assert s.bitboards == (bits_of(game, board, 1), bits_of(game, board, -1))
+            legal = [a for a in range(game.n_actions) if (board[0, a] == 0 if isinstance(game, ConnectFour)
+                                                          else board.reshape(-1)[a] == 0)]
+            assert game.legal_actions(s).tolist() == legal
+            wins = [a for a in legal if reference_next(game, board, player, a)[1]]
+            assert game.winning_actions(s) == wins
+            a = int(rng.choice(legal))
+            board, won = reference_next(game, board, player, a)
+            s = game.next_state(s, a)
+            assert np.array_equal(s.board, board) and not s.board.flags.writeable
+            assert s.winner == (player if won else 0 if not (board == 0).any() else None)
+            player = -player
+            assert s.player == player and s.moves == int((board != 0).sum())
+        assert game.legal_actions(s).size == 0 and game.winning_actions(s) == []
+
+
+def test_four_in_a_row_on_bitboards_agrees_with_the_numpy_check():
+    from rlcourse.games.connect_four import has_four
+
+    game = ConnectFour()
+    for s in random_states(game, 200, seed=3):
+        for p in (1, -1):
+            expected = any(game._wins_through(s.board, r, c) for r, c in zip(*np.nonzero(s.board == p)))
+            assert has_four(bits_of(game, s.board, p)) == expected
+
+
+@pytest.mark.parametrize("game", [TicTacToe(), ConnectFour()])
+def test_random_playout_plays_legal_moves_to_the_end_and_names_its_winner(game):
+    rng = np.random.default_rng(4)
+    for s in random_states(game, 100, seed=5):
+        trace = []
+        winner = game.random_playout(s, rng, trace)
+        end = s
+        for a in trace:
+            end = game.next_state(end, a)  # raises if a move is illegal
+        assert end.winner is not None and end.winner == winner
+        if s.winner is not None:
+            assert trace == []
+
+
+@pytest.mark.parametrize("game", [TicTacToe(), ConnectFour()])
+def test_random_playout_is_reproducible_from_its_seed(game):
+    s = game.initial_state()
+    traces = []
+    for seed in (0, 0, 1):
+        trace = []
+        game.random_playout(s, np.random.default_rng(seed), trace)
+        traces.append(trace)
+    assert traces[0] == traces[1] != traces[2]
+
+
+def test_random_tictactoe_playouts_have_the_known_outcome_frequencies():
+    # Uniformly random play from the empty board: X wins with probability 737/1260, O 363/1260, and it is
+    # a draw 160/1260 (exact: the recursion over the game tree, each legal move weighted 1/their number);
+    # the first move is uniform.
+    game, rng = TicTacToe(), np.random.default_rng(6)
+    n = 20_000
+    outcomes, firsts = np.zeros(3), np.zeros(9)
+    for _ in range(n):
+        trace = []
+        outcomes[game.random_playout(game.initial_state(), rng, trace)] += 1  # index 1: X, -1: O, 0: draw
+        firsts[trace[0]] += 1
+    expected = np.array([160, 737, 363]) / 1260
+    assert np.abs(outcomes / n - expected).max() < 0.015
+    assert np.abs(firsts / n - 1 / 9).max() < 0.015
+
+
+def test_random_connect_four_playouts_match_the_generic_playout():
+    # the bitboard playout against Game.random_playout (a legal move drawn by rng.choice, then next_state)
+    from rlcourse.games.base import Game
+
+    game, rng = ConnectFour(), np.random.default_rng(7)
+    n = 4000
+    fast, slow, firsts = np.zeros(3), np.zeros(3), np.zeros(7)
+    for _ in range(n):
+        trace = []
+        fast[game.random_playout(game.initial_state(), rng, trace)] += 1
+        firsts[trace[0]] += 1
+        slow[Game.random_playout(game, game.initial_state(), rng)] += 1
+    # binomial standard error at p = 0.5 and n = 4000 is 0.008 per frequency: 0.04 is five of them for the two
+    assert np.abs(fast / n - slow / n).max() < 0.04
+    assert np.abs(firsts / n - 1 / 7).max() < 0.025
+
+
+def test_numpy_integers_are_accepted_as_moves():
+    game = ConnectFour()
+    s = game.next_state(game.initial_state(), np.int64(3))
+    assert s.board[5, 3] == 1 and s.bitboards == (1 << 21, 0)

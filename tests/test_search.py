@@ -106,3 +106,45 @@ def test_bad_player_names(spec, message):
         make_player(spec)
     with pytest.raises(ConfigError, match="only tic-tac-toe"):
         make_player("minimax", ConnectFour())
+
+
+@pytest.mark.parametrize("rule", ["uct", "puct"])
+def test_selection_picks_the_child_of_highest_documented_score(rule):
+    from rlcourse.mcts import puct_score, uct_score
+
+    rng = np.random.default_rng(0)
+    game = ConnectFour()
+    search = MCTS(game, RandomPlayouts(game), rule=rule, c=1.3, rng=rng)
+    for trial in range(500):
+        node = Node(game.initial_state())
+        node.children = {a: Node(None, float(p), a) for a, p in enumerate(rng.dirichlet(np.ones(7)))}
+        for child in node.children.values():
+            child.visits = int(rng.integers(0 if trial % 2 else 1, 20))  # some trees with unvisited children
+            child.value_sum = float(rng.uniform(-child.visits, child.visits))
+        node.visits = 1 + sum(c.visits for c in node.children.values())
+        if rule == "uct":
+            scores = [uct_score(c.q, node.visits, c.visits, 1.3) for c in node.children.values()]
+        else:
+            scores = [puct_score(c.q, c.prior, node.visits, c.visits, 1.3) for c in node.children.values()]
+        chosen = search._select_child(node)
+        first_best = list(node.children.values())[scores.index(max(scores))]
+        assert chosen is first_best
+
+
+@pytest.mark.parametrize("game", [TicTacToe(), ConnectFour()])
+def test_the_same_seed_gives_the_same_search(game):
+    def counts(seed):
+        return MCTS(game, RandomPlayouts(game), n_simulations=300, rng=np.random.default_rng(seed)).search(
+            game.initial_state())
+
+    assert np.array_equal(counts(0), counts(0)) and not np.array_equal(counts(0), counts(1))
+
+
+def test_ties_are_broken_at_random():
+    # from the empty board the first simulations each try an unvisited child: a random one, not the first
+    game = TicTacToe()
+    firsts = set()
+    for seed in range(20):
+        search = MCTS(game, RandomPlayouts(game), n_simulations=1, rng=np.random.default_rng(seed))
+        firsts.add(int(search.search(game.initial_state()).argmax()))
+    assert len(firsts) >= 5

@@ -14,7 +14,13 @@ __all__ = ["State", "Game"]
 
 @dataclass(frozen=True, eq=False)
 class State:
-    """A position: ``board`` (read-only int8, +1 first player, -1 second, 0 empty) and who moves next."""
+    """A position: ``board`` (read-only int8, +1 first player, -1 second, 0 empty) and who moves next.
+
+    The position is held twice: as the numpy ``board`` that networks, renderers and
+    readers use, and as two bit sets in ``bitboards``, the form the rules work on (a
+    legal-move test, a win test and a whole random playout are a few integer operations
+    on them, with no numpy in the loop). Each game's docstring gives its bit layout.
+    """
 
     board: np.ndarray
     player: int
@@ -23,6 +29,8 @@ class State:
     """Stones on the board."""
     winner: int | None
     """+1 or -1 once someone has won, 0 for a draw, None while the game goes on."""
+    bitboards: tuple[int, int]
+    """The stones of +1 and of -1, as Python ints with one bit per cell (the game's layout)."""
 
     def key(self) -> bytes:
         """A hashable identity of the position (board and player), for transposition tables."""
@@ -30,7 +38,12 @@ class State:
 
 
 class Game(ABC):
-    """Rules of a two-player, zero-sum, perfect-information board game. See :mod:`rlcourse.games`."""
+    """Rules of a two-player, zero-sum, perfect-information board game. See :mod:`rlcourse.games`.
+
+    A game says where a move's stone lands (:meth:`_landing`), whether a move is open
+    (:meth:`_is_open`) and whether a set of stones holds a winning line (:meth:`_wins`),
+    all on bitboards; :meth:`next_state` and :meth:`random_playout` are built on those.
+    """
 
     name: str
     rows: int
@@ -40,7 +53,7 @@ class Game(ABC):
     def initial_state(self) -> State:
         board = np.zeros((self.rows, self.cols), dtype=np.int8)
         board.flags.writeable = False
-        return State(board, 1, 0, None)
+        return State(board, 1, 0, None, (0, 0))
 
     @abstractmethod
     def legal_mask(self, state: State) -> np.ndarray:
@@ -58,15 +71,22 @@ class Game(ABC):
                 if self.next_state(state, int(a)).winner == state.player]
 
     @abstractmethod
-    def _play(self, board: np.ndarray, action: int, player: int) -> tuple[int, int]:
-        """Put ``player``'s stone for ``action`` on a writable ``board``; return the (row, col) it landed on."""
+    def _is_open(self, state: State, action: int) -> bool:
+        """Whether ``action`` (an int in ``range(n_actions)``) has room on the board of a game not yet over."""
 
     @abstractmethod
-    def _wins_through(self, board: np.ndarray, row: int, col: int) -> bool:
-        """Whether the stone at (row, col) completes a winning line."""
+    def _landing(self, state: State, action: int) -> tuple[int, int, int]:
+        """Where the stone of an open ``action`` lands: its (row, col) on the board and its bit."""
+
+    @abstractmethod
+    def _wins(self, stones: int) -> bool:
+        """Whether the bit set ``stones`` (one player's) holds a winning line."""
 
     def check_action(self, state: State, action) -> int:
         """``action`` as an int, or :class:`~rlcourse.errors.IllegalMoveError` naming the legal ones."""
+        if type(action) is int and 0 <= action < self.n_actions and state.winner is None \
+                and self._is_open(state, action):
+            return action  # the common case, answered without numpy
         if state.winner is not None:
             raise IllegalMoveError(f"the game is over ({self.describe_outcome(state)}); no move is legal")
         try:
@@ -80,17 +100,33 @@ class Game(ABC):
 
     def next_state(self, state: State, action: int) -> State:
         a = self.check_action(state, action)
+        row, col, bit = self._landing(state, a)
         board = state.board.copy()
-        row, col = self._play(board, a, state.player)
+        board[row, col] = state.player
         board.flags.writeable = False
-        moves = state.moves + 1
-        if self._wins_through(board, row, col):
-            winner = state.player
-        elif moves == self.rows * self.cols:
-            winner = 0
+        x, o = state.bitboards
+        if state.player == 1:
+            x |= bit
+            won = self._wins(x)
         else:
-            winner = None
-        return State(board, -state.player, moves, winner)
+            o |= bit
+            won = self._wins(o)
+        moves = state.moves + 1
+        winner = state.player if won else (0 if moves == self.rows * self.cols else None)
+        return State(board, -state.player, moves, winner, (x, o))
+
+    def random_playout(self, state: State, rng: np.random.Generator, trace: list[int] | None = None) -> int:
+        """Play uniformly random legal moves from ``state`` to the end; return the winner (+1, -1, or 0 for a draw).
+
+        ``trace``, if given, gets the actions played appended to it. This generic version
+        goes through :meth:`next_state`; games override it with a loop on bitboards alone.
+        """
+        while state.winner is None:
+            a = int(rng.choice(self.legal_actions(state)))
+            if trace is not None:
+                trace.append(a)
+            state = self.next_state(state, a)
+        return state.winner
 
     def outcome(self, state: State) -> int | None:
         return state.winner

@@ -10,6 +10,13 @@ O X X
 X O X
 >>> game.outcome(s)  # a draw
 0
+
+**Bitboards.** A player's stones are a 9-bit int, bit ``a`` for cell ``a``. There
+are only 512 such sets, so whether one holds a line is a table look-up,
+``_HAS_LINE[stones]``, computed once at import.
+
+>>> _HAS_LINE[0b000000111], _HAS_LINE[0b100010001], _HAS_LINE[0b000001011]  # top row, diagonal, no line
+(True, True, False)
 """
 
 from __future__ import annotations
@@ -21,6 +28,8 @@ from rlcourse.games.base import Game, State
 __all__ = ["TicTacToe"]
 
 _LINES = ((0, 1, 2), (3, 4, 5), (6, 7, 8), (0, 3, 6), (1, 4, 7), (2, 5, 8), (0, 4, 8), (2, 4, 6))
+_LINE_BITS = tuple(sum(1 << a for a in line) for line in _LINES)
+_HAS_LINE = tuple(any(stones & line == line for line in _LINE_BITS) for stones in range(512))
 
 
 class TicTacToe(Game):
@@ -31,12 +40,18 @@ class TicTacToe(Game):
             return np.zeros(9, dtype=bool)
         return state.board.reshape(-1) == 0
 
-    def _play(self, board, action, player):
-        row, col = divmod(action, 3)
-        board[row, col] = player
-        return row, col
+    def _is_open(self, state, action):
+        return not (state.bitboards[0] | state.bitboards[1]) >> action & 1
+
+    def _landing(self, state, action):
+        return action // 3, action % 3, 1 << action
+
+    def _wins(self, stones):
+        return _HAS_LINE[stones]
 
     def _wins_through(self, board, row, col):
+        """Whether the stone at (row, col) of a numpy ``board`` completes a line: the readable version of
+        ``_HAS_LINE``, which the tests check it against."""
         p = board[row, col]
         return bool((board[row] == p).all() or (board[:, col] == p).all()
                     or (row == col and (np.diag(board) == p).all())
@@ -45,9 +60,31 @@ class TicTacToe(Game):
     def winning_actions(self, state: State) -> list[int]:
         if state.winner is not None:
             return []
-        cells, p = state.board.reshape(-1).tolist(), state.player
-        return [a for a in range(9) if cells[a] == 0 and any(
-            all(cells[b] == p for b in line if b != a) for line in _LINES if a in line)]
+        x, o = state.bitboards
+        mine, both = (x if state.player == 1 else o), x | o
+        return [a for a in range(9) if not both >> a & 1 and _HAS_LINE[mine | 1 << a]]
+
+    def random_playout(self, state: State, rng: np.random.Generator, trace: list[int] | None = None) -> int:
+        """A random game to the end on bitboards, as :meth:`Game.random_playout` (same distribution of games).
+
+        Playing a uniformly random empty cell at every move is playing the empty cells in a
+        uniformly random order until someone wins: one shuffle, then table look-ups.
+        """
+        if state.winner is not None:
+            return state.winner
+        x, o = state.bitboards
+        player, both = state.player, x | o
+        mine, theirs = (x, o) if player == 1 else (o, x)
+        empty = [a for a in range(9) if not both >> a & 1]
+        rng.shuffle(empty)
+        for a in empty:
+            if trace is not None:
+                trace.append(a)
+            mine |= 1 << a
+            if _HAS_LINE[mine]:
+                return player
+            mine, theirs, player = theirs, mine, -player
+        return 0  # the board is full
 
     def symmetries(self, planes, policy):
         out = []
