@@ -6,7 +6,9 @@
   with random playouts), network-guided PUCT one position at a time, and
   network-guided PUCT over 64 games at once with the leaves evaluated in one batch;
 * self-play games per second of ``rlcourse.alphazero`` with 1 and 2 worker
-  processes (tic-tac-toe, 32 simulations per move).
+  processes (tic-tac-toe, 32 simulations per move);
+* Connect Four self-play games per second with the preset network and settings, and
+  what limits it: the network's forward passes or the Python tree code.
 
 Prints tables and writes them to benchmarks/RESULTS.md.
 """
@@ -44,6 +46,73 @@ def batched_sims_per_second(game, net, games: int, simulations: int) -> float:
     return winners, elapsed
 
 
+def connect_four_self_play(n_games: int = 32):
+    """Connect Four self-play as in training with the preset: one chunk of ``n_games`` games (the default
+    ``games_per_chunk``) played at once by :func:`alphazero.play_games` with the preset's simulations, root
+    noise, temperature moves and win-in-one check, recording the examples; untrained preset network.
+
+    Returns the games per second, the split of the time (measured by timers around the network's forward pass
+    and around ``alphazero.evaluate_states``, without a profiler), and a cProfile of a second run.
+    """
+    import cProfile
+    import pstats
+
+    game, preset = ConnectFour(), alphazero.PRESETS["connect4"]
+    config = alphazero.Config(game="connect4", **preset)
+    net = alphazero.make_net(game, config).eval()
+
+    def play(seed):
+        return alphazero.play_games(game, {1: net, -1: net}, n_games, config.simulations, np.random.default_rng(seed),
+                                    config.c_puct, config.dirichlet_alpha, config.noise_weight,
+                                    config.temperature_moves, record=True, win_in_one=config.win_in_one)
+
+    timers = {"forward": 0.0, "evaluate_states": 0.0, "calls": 0}
+    forward, evaluate_states = net.forward, alphazero.evaluate_states
+
+    def timed_forward(x):
+        start = time.perf_counter()
+        out = forward(x)
+        timers["forward"] += time.perf_counter() - start
+        return out
+
+    def timed_evaluate_states(*args):
+        start = time.perf_counter()
+        out = evaluate_states(*args)
+        timers["evaluate_states"] += time.perf_counter() - start
+        timers["calls"] += 1
+        return out
+
+    net.forward, alphazero.evaluate_states = timed_forward, timed_evaluate_states
+    try:
+        start = time.perf_counter()
+        _, (planes, *_) = play(0)
+        elapsed = time.perf_counter() - start
+    finally:
+        del net.forward
+        alphazero.evaluate_states = evaluate_states
+    positions = len(planes) // 2  # each position is recorded with its mirror image
+    forward_s, batch_s = timers["forward"], timers["evaluate_states"]
+    selfplay = [[str(n_games), str(config.simulations), f"{elapsed:.1f}", f"{n_games / elapsed:.2f}",
+                 f"{positions / elapsed:.1f}", f"{timers['calls'] / elapsed:.0f}"]]
+    split = [["network forward pass (`net.forward`)", f"{forward_s / elapsed:.0%}"],
+             ["the network's input and output (`evaluate_states` around the forward pass: planes, masks, softmax)",
+              f"{(batch_s - forward_s) / elapsed:.0%}"],
+             ["tree search and game code (selection, expansion, backup, states, win-in-one checks, moves)",
+              f"{(elapsed - batch_s) / elapsed:.0%}"]]
+    print(selfplay, split, flush=True)
+
+    profiler = cProfile.Profile()
+    profiler.enable()
+    play(1)
+    profiler.disable()
+    stats = pstats.Stats(profiler)
+    total = stats.total_tt
+    top = sorted(stats.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:10]
+    profile = [[f"`{pathlib.Path(f).name}:{line} {name}`" if f != "~" else f"`{name}`", f"{tt / total:.0%}",
+                f"{ct / total:.0%}"] for (f, line, name), (_, _, tt, ct, _) in top]
+    return selfplay, split, profile
+
+
 def main() -> None:
     torch.set_num_threads(1)
     rows = []
@@ -74,22 +143,7 @@ def main() -> None:
         rows.append([game.name, f"{pure:,.0f}", f"{guided:,.0f}", f"{batched:,.0f}"])
         print(rows[-1], flush=True)
 
-    # Where the batched Connect Four search spends its time (the self-play hot loop).
-    import cProfile
-    import pstats
-
-    game, config = ConnectFour(), alphazero.Config(game="connect4", **{k: alphazero.PRESETS["connect4"][k]
-                                                                        for k in ("channels", "blocks")})
-    net = alphazero.make_net(game, config).eval()
-    profiler = cProfile.Profile()
-    profiler.enable()
-    alphazero.play_games(game, {1: net, -1: net}, 32, 64, np.random.default_rng(0), temperature_moves=7)
-    profiler.disable()
-    stats = pstats.Stats(profiler)
-    total = stats.total_tt
-    top = sorted(stats.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:8]
-    profile = [[f"`{pathlib.Path(f).name}:{line} {name}`" if f != "~" else f"`{name}`", f"{tt / total:.0%}",
-                f"{ct / total:.0%}"] for (f, line, name), (_, _, tt, ct, _) in top]
+    selfplay, split, profile = connect_four_self_play()
 
     # Denormal weights: a trained network's forward pass with and without flushing them (see nets.flush_denormals).
     denormal = []
@@ -142,8 +196,19 @@ steps and gate games are included):
 
 {markdown_table(["workers", "games per second"], scaling)}
 
-Profile of 32 Connect Four self-play games at once (64 simulations per move, untrained preset network), by
-time spent in the function itself:
+Connect Four self-play as in training with the preset (`alphazero.PRESETS["connect4"]`: one chunk of games
+played at once by `alphazero.play_games`, {selfplay[0][1]} simulations per move, root noise, win-in-one check,
+examples recorded; untrained preset network, one thread):
+
+{markdown_table(["games", "simulations per move", "seconds", "games per second", "positions per second",
+                 "network batches per second"], selfplay)}
+
+Where that time goes (timers around the forward pass and around `evaluate_states`, no profiler):
+
+{markdown_table(["part", "share of the time"], split)}
+
+A profile of a second such run, by time spent in the function itself (the profiler slows Python code more
+than the network, so it overstates the tree's share):
 
 {markdown_table(["function", "own time", "with callees"], profile)}
 

@@ -7,6 +7,7 @@ Each simulation runs four phases:
    UCT uses :math:`U = c \sqrt{\ln N(s) / N(s, a)}` (unvisited children first),
    PUCT uses :math:`U = c\, P(s, a) \sqrt{N(s)} / (1 + N(s, a))`: the bonus favours
    a high prior and few visits at first, and gives way to the action value;
+   equal scores go to the first child in a random order drawn when the node was expanded;
 2. **expansion**: create the leaf's children (with the evaluator's priors);
 3. **evaluation**: the leaf's value to its player to move, from the evaluator
    (a random playout, a network, or a mix);
