@@ -1,6 +1,6 @@
 """Pure MCTS against OpenSpiel's: simulations per second, side by side.
 
-    python benchmarks/mcts_vs_openspiel.py [--simulations 2000] [--rounds 7]
+    python benchmarks/mcts_vs_openspiel.py [--simulations 2000] [--rounds 11]
 
 For tic-tac-toe and Connect Four, one search from the initial position by each of
 
@@ -69,29 +69,25 @@ def openspiel_cpp(os_game, simulations: int, seed: int) -> tuple[float, int]:
     bot = pyspiel.MCTSBot(os_game, evaluator, C, simulations, 10_000, False, seed, False)
     state = os_game.new_initial_state()
     start = time.perf_counter()
-    action = bot.step(state)
-    return time.perf_counter() - start, int(action)
-
-
-def to_ours(game, action: int) -> int:
-    """OpenSpiel's action as ours: the same numbering in both games (tic-tac-toe cells row by row, columns)."""
-    return action
+    root = bot.mcts_search(state)
+    elapsed = time.perf_counter() - start
+    assert root.explore_count == simulations
+    return elapsed, int(root.best_child().action)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--simulations", type=int, default=2000)
-    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--rounds", type=int, default=11)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    engines = {"rlcourse": None, "OpenSpiel Python": None, "OpenSpiel C++": None}
+    names = ["rlcourse", "OpenSpiel Python", "OpenSpiel C++"]
     rows = []
     for game, os_name in GAMES:
         os_game = pyspiel.load_game(os_name)
         runners = {"rlcourse": lambda s: ours(game, args.simulations, s),
                    "OpenSpiel Python": lambda s: openspiel_python(os_game, args.simulations, s),
                    "OpenSpiel C++": lambda s: openspiel_cpp(os_game, args.simulations, s)}
-        names = list(engines)
         rate = {name: [] for name in names}
         moves = {}
         ours(game, 50, 0)  # warm up imports and caches
@@ -100,7 +96,7 @@ def main() -> None:
             for name in order:
                 seconds, move = runners[name](1000 + r)
                 rate[name].append(args.simulations / seconds)
-                moves[name] = to_ours(game, move)
+                moves[name] = move  # OpenSpiel numbers the moves as we do: cells row by row, columns
         ratio_py = statistics.median(a / b for a, b in zip(rate["rlcourse"], rate["OpenSpiel Python"]))
         ratio_cpp = statistics.median(a / b for a, b in zip(rate["rlcourse"], rate["OpenSpiel C++"]))
         rows.append([game.name] + [f"{statistics.median(rate[n]):,.0f}" for n in names]

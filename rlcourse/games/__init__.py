@@ -1,20 +1,24 @@
 """Two-player board games behind one interface, for search and self-play.
 
-=========================  ===============================================================
-``Game`` method            meaning
-=========================  ===============================================================
-``initial_state()``        the empty board, first player (+1) to move
-``legal_actions(s)``       the legal actions, ascending ``int`` array
-``next_state(s, a)``       the state after ``a``; raises ``IllegalMoveError`` for a bad move
-``outcome(s)``             +1 or -1 (the winner), 0 (a draw), ``None`` (not over)
-``canonical(s)``           ``(2, rows, cols)`` float32 planes: the mover's stones, the opponent's
-``symmetries(planes, p)``  the board symmetries applied to planes and to a policy over actions
-``render(s)``              the board as text
-=========================  ===============================================================
+==========================  ====================================================================
+``Game`` method             meaning
+==========================  ====================================================================
+``initial_state()``         the empty board, first player (+1) to move
+``legal_actions(s)``        the legal actions, ascending ``int`` array
+``next_state(s, a)``        the state after ``a``; raises ``IllegalMoveError`` for a bad move
+``winning_actions(s)``      the moves that win at once for the player to move
+``random_playout(s, rng)``  the winner of a uniformly random game from ``s`` (+1, -1, 0)
+``outcome(s)``              +1 or -1 (the winner), 0 (a draw), ``None`` (not over)
+``canonical(s)``            ``(2, rows, cols)`` float32 planes: the mover's stones, the opponent's
+``symmetries(planes, p)``   the board symmetries applied to planes and to a policy over actions
+``render(s)``               the board as text
+==========================  ====================================================================
 
 States are immutable (:class:`State`): a read-only board of +1, -1 and 0, the
 player to move, the move count and the winner, so a search can hold many of them
-without copying by hand.
+without copying by hand. A state also holds each player's stones as a Python int
+used as a bit set (``bitboards``): the rules and the random playouts of a pure
+Monte Carlo search run on those, without numpy (each game's docstring shows how).
 """
 
 from rlcourse.games.base import Game, State
