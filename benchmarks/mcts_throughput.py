@@ -15,7 +15,9 @@ Prints tables and writes them to benchmarks/RESULTS.md.
 
 from __future__ import annotations
 
+import os
 import pathlib
+import statistics
 import sys
 import time
 
@@ -30,20 +32,17 @@ from rlcourse.games import ConnectFour, TicTacToe  # noqa: E402
 from rlcourse.mcts import MCTS, RandomPlayouts  # noqa: E402
 
 
-def sims_per_second(game, evaluator, simulations: int, rule: str) -> float:
-    search = MCTS(game, evaluator, simulations, rule=rule, rng=np.random.default_rng(0))
-    start = time.perf_counter()
-    search.search(game.initial_state())
-    return simulations / (time.perf_counter() - start)
-
-
-def batched_sims_per_second(game, net, games: int, simulations: int) -> float:
-    """Simulations per second (all games together) while playing ``games`` games at once."""
-    start = time.perf_counter()
-    winners, _ = alphazero.play_games(game, {1: net, -1: net}, games, simulations, np.random.default_rng(0),
-                                      temperature_moves=game.n_actions)
-    elapsed = time.perf_counter() - start
-    return winners, elapsed
+def sims_per_second(game, evaluator, simulations: int, rule: str, repeats: int = 5) -> float:
+    """The median over ``repeats`` searches (seeds 0, 1, ...) after one warm-up search: a process's first
+    search runs markedly slower (allocation, caches)."""
+    rates = []
+    for seed in range(-1, repeats):
+        search = MCTS(game, evaluator, simulations, rule=rule, rng=np.random.default_rng(seed + 1))
+        start = time.perf_counter()
+        search.search(game.initial_state())
+        if seed >= 0:
+            rates.append(simulations / (time.perf_counter() - start))
+    return statistics.median(rates)
 
 
 def connect_four_self_play(n_games: int = 32):
@@ -115,6 +114,7 @@ def connect_four_self_play(n_games: int = 32):
 
 def main() -> None:
     torch.set_num_threads(1)
+    load = os.getloadavg()[0]
     rows = []
     for game, preset in [(TicTacToe(), {}), (ConnectFour(), alphazero.PRESETS["connect4"])]:
         config = alphazero.Config(game=game.name, **{k: v for k, v in preset.items() if k in ("channels", "blocks")})
@@ -125,7 +125,7 @@ def main() -> None:
             return priors[0], float(values[0])
 
         pure = sims_per_second(game, RandomPlayouts(game), 2000, "uct")
-        guided = sims_per_second(game, net_eval, 400, "puct")
+        guided = sims_per_second(game, net_eval, 400, "puct", repeats=3)
         # batched: count the simulations of the first move of 64 games only
         games, sims = 64, 64
         start = time.perf_counter()
@@ -184,9 +184,11 @@ def main() -> None:
     body = f"""## MCTS throughput and self-play scaling
 
 Command: `python benchmarks/mcts_throughput.py`
-Machine: {machine()}.
+Machine: {machine()}. Load average (1 minute) at the start: {load:.1f}
+(other jobs share the machine: absolute rates move with it, ratios measured side by side much less).
 
-Simulations per second from the initial position (network: the game's AlphaZero preset, untrained):
+Simulations per second from the initial position (network: the game's AlphaZero preset, untrained; the first
+two columns are medians of 5 and 3 searches after a warm-up one):
 
 {markdown_table(["game", "pure MCTS (UCT, random playouts)", "PUCT + network, one leaf at a time",
                  "PUCT + network, 64 games' leaves per batch"], rows)}

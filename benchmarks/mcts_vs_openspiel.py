@@ -24,6 +24,7 @@ Prints the table and writes it to benchmarks/RESULTS.md. Needs ``pip install ope
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import statistics
 import sys
@@ -81,6 +82,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=11)
     args = parser.parse_args()
     torch.set_num_threads(1)
+    load = os.getloadavg()[0]
     names = ["rlcourse", "OpenSpiel Python", "OpenSpiel C++"]
     rows = []
     for game, os_name in GAMES:
@@ -105,7 +107,8 @@ def main() -> None:
     body = f"""## Pure MCTS against OpenSpiel's
 
 Command: `python benchmarks/mcts_vs_openspiel.py --simulations {args.simulations} --rounds {args.rounds}`
-Machine: {machine()}, open-spiel {_version("open_spiel")}.
+Machine: {machine()}, open-spiel {_version("open_spiel")}. Load average (1 minute) at the start: {load:.1f}
+(other jobs share the machine: absolute rates move with it, ratios measured side by side much less).
 
 Simulations per second of one search of {args.simulations:,} simulations from the initial position (UCT,
 c = {C}, one random playout per leaf, OpenSpiel's solver off), median over {args.rounds} rounds with the three
