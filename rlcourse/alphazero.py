@@ -346,11 +346,18 @@ class AlphaZeroPlayer:
         scores = self.scores(game, states, np.random.default_rng(seed))
         return [argmax_moves(row, game.legal_mask(s)) for row, s in zip(scores, states)]
 
+    def act_batch(self, game: Game, states: list[State], rng: np.random.Generator) -> list[int]:
+        """The move in each of ``states``, the searches run side by side (the same moves as :meth:`act` one by one,
+        with the leaves evaluated in batches)."""
+        actions = []
+        for s, row in zip(states, self.scores(game, states, rng)):
+            row = np.where(game.legal_mask(s), row, -np.inf)
+            best = np.flatnonzero(row == row.max())
+            actions.append(int(best[0] if len(best) == 1 else rng.choice(best)))
+        return actions
+
     def act(self, game: Game, state: State, rng: np.random.Generator) -> int:
-        scores = self.scores(game, [state], rng)[0]
-        scores = np.where(game.legal_mask(state), scores, -np.inf)
-        best = np.flatnonzero(scores == scores.max())
-        return int(best[0] if len(best) == 1 else rng.choice(best))
+        return self.act_batch(game, [state], rng)[0]
 
 
 @dataclass

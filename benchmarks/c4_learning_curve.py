@@ -1,0 +1,88 @@
+"""The solver error rate of a Connect Four AlphaZero run, iteration by iteration.
+
+    python benchmarks/c4_learning_curve.py RUN_FOLDER [--simulations 64]
+
+Reads the snapshots that ``rlcourse train alphazero`` keeps in
+``RUN_FOLDER/iterations/NNNN.pt`` and judges each network on the held-aside
+split (``train``) of the shipped decisive positions (``rlcourse.strength``):
+alone (the policy head's move) and with ``--simulations`` of search, as it
+searched in training (the ``win_in_one`` setting of its config). Writes the
+curve to ``rlcourse/agents/alphazero-connect4-curve.csv``, beside the shipped
+agent (``--out`` to write elsewhere; the Connect Four chapter plots it), and a
+summary to benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import pathlib
+import sys
+import time
+
+import torch
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from _report import machine, markdown_table, write_section  # noqa: E402
+
+from rlcourse.alphazero import AlphaZeroPlayer  # noqa: E402
+from rlcourse.checkpoints import load_policy  # noqa: E402
+from rlcourse.games import ConnectFour  # noqa: E402
+from rlcourse.strength import decisive_positions, solver_errors  # noqa: E402
+
+#: The curve of the shipped agent's run, kept beside it in the package (the Connect Four chapter plots it).
+CURVE = pathlib.Path(__file__).resolve().parents[1] / "rlcourse" / "agents" / "alphazero-connect4-curve.csv"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=pathlib.Path)
+    parser.add_argument("--simulations", type=int, default=64)
+    parser.add_argument("--out", type=pathlib.Path, default=CURVE)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    game, positions = ConnectFour(), decisive_positions("train")
+    snapshots = sorted((args.run / "iterations").glob("*.pt"))
+    if not snapshots:
+        sys.exit(f"no snapshots in {args.run / 'iterations'}: pass the folder of a 'rlcourse train alphazero' run")
+    rows = []
+    for path in snapshots:
+        start = time.perf_counter()
+        net, checkpoint = load_policy(path, env_id="connect4")
+        win_in_one = bool(checkpoint["config"].get("win_in_one", False))
+        alone = solver_errors(game, AlphaZeroPlayer(net, 0), positions, seed=0)
+        searched = solver_errors(game, AlphaZeroPlayer(net, args.simulations, win_in_one=win_in_one), positions,
+                                 seed=0)
+        extra = checkpoint["extra"]
+        rows.append({"iteration": extra["iteration"], "games_played": extra["games_played"],
+                     "wall_s": round(extra["wall_s"], 1), "error_alone": round(alone.error_rate, 4),
+                     "error_search": round(searched.error_rate, 4), "missed_wins_alone": alone.missed_wins,
+                     "missed_blocks_alone": alone.missed_blocks, "missed_wins_search": searched.missed_wins,
+                     "missed_blocks_search": searched.missed_blocks})
+        print(rows[-1], f"({time.perf_counter() - start:.1f} s)", flush=True)
+    with open(args.out, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    shown = [r for r in rows if r["iteration"] in (1, 2, 5) or r["iteration"] % 10 == 0 or r is rows[-1]]
+    table = markdown_table(["iteration", "self-play games", "minutes", "error, network alone",
+                            f"error, {args.simulations} simulations"],
+                           [[r["iteration"], r["games_played"], f"{r['wall_s'] / 60:.0f}",
+                             f"{100 * r['error_alone']:.1f}%", f"{100 * r['error_search']:.1f}%"] for r in shown])
+    body = f"""## Connect Four: the solver error rate during training
+
+Command: `python benchmarks/c4_learning_curve.py RUN_FOLDER --simulations {args.simulations}` on the snapshots of
+`{checkpoint['extra'].get('command', 'rlcourse train alphazero')}`.
+Machine: {machine()}.
+
+Error rate on the {len(positions)} held-aside decisive positions (`train` split), every iteration in
+`{args.out.name}`:
+
+{table}
+"""
+    print(body)
+    write_section("c4_learning_curve", body)
+
+
+if __name__ == "__main__":
+    main()
