@@ -30,3 +30,7 @@ class CheckpointError(RLCourseError):
 
 class IllegalMoveError(RLCourseError, ValueError):
     """A move that the rules do not allow in the current position."""
+
+
+class PositionError(RLCourseError, ValueError):
+    """A board or move string that no legal game reaches, or a finished game where a move is asked for."""
