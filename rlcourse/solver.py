@@ -43,13 +43,13 @@ A position is two such ints: ``current`` (the stones of the player to move) and
 ``mask`` (all stones), plus the number of moves played. ``current + mask`` is a
 unique key of the position.
 
->>> solver = Solver()
->>> solver.score(Position.from_moves("4453"))  # the blog's first example: the first player wins with his 9th stone
-13
->>> outcome(state_from_moves("44444"))  # perfect play wins from here, for the first player
-1
->>> move_outcomes(state_from_moves("112233"))  # X wins at once in column 4 (action 3); every other move loses
-{0: -1, 1: -1, 2: -1, 3: 1, 4: -1, 5: -1, 6: -1}
+A position from Pons' test set ``Test_L2_R1`` (25 moves played; its published score is 4):
+
+>>> state = state_from_moves("5554224333234511764415115")
+>>> score(state), outcome(state)  # O, to move, wins with 18 of its own stones: 22 - 18 = 4
+(4, 1)
+>>> move_outcomes(state)  # only column 6 (action 5) keeps the win; column 5 is full
+{0: -1, 1: -1, 2: -1, 3: -1, 5: 1, 6: -1}
 """
 
 from __future__ import annotations
@@ -88,20 +88,29 @@ def winning_spots(stones: int, mask: int) -> int:
     by 6 and 8 along the two diagonals. For each direction ``s``, a cell completes
     a line if it has three of the player's stones on one side (``x << s``,
     ``x << 2s``, ``x << 3s`` all set, read at the cell), or two on one side and one
-    on the other. Vertically only the cell above three stones counts.
+    on the other. Vertically only the cell above three stones counts. (The three
+    directions are written out: this function is the solver's inner loop.)
 
     >>> spots = winning_spots(0b111, 0b111)  # three stones at the bottom of column 0
     >>> spots == 1 << 3  # the fourth cell of column 0
     True
     """
     r = (stones << 1) & (stones << 2) & (stones << 3)  # vertical: three below
-    for s in (H1, H1 - 1, H1 + 1):  # horizontal, one diagonal, the other
-        pair = (stones << s) & (stones << 2 * s)  # two in a row on the left of the cell
-        r |= pair & (stones << 3 * s)  # ... and a third further left
-        r |= pair & (stones >> s)  # ... and one on the right
-        pair = (stones >> s) & (stones >> 2 * s)  # two on the right
-        r |= pair & (stones << s)
-        r |= pair & (stones >> 3 * s)
+    # horizontal (s = 7): two on the left and a third further left or one on the right; the mirror image
+    pair = (stones << 7) & (stones << 14)
+    r |= pair & ((stones << 21) | (stones >> 7))
+    pair = (stones >> 7) & (stones >> 14)
+    r |= pair & ((stones << 7) | (stones >> 21))
+    # diagonal rising to the left (s = 6)
+    pair = (stones << 6) & (stones << 12)
+    r |= pair & ((stones << 18) | (stones >> 6))
+    pair = (stones >> 6) & (stones >> 12)
+    r |= pair & ((stones << 6) | (stones >> 18))
+    # diagonal rising to the right (s = 8)
+    pair = (stones << 8) & (stones << 16)
+    r |= pair & ((stones << 24) | (stones >> 8))
+    pair = (stones >> 8) & (stones >> 16)
+    r |= pair & ((stones << 8) | (stones >> 24))
     return r & (BOARD ^ mask)
 
 
@@ -208,8 +217,8 @@ def state_from_moves(moves: str) -> State:
     Raises :class:`~rlcourse.errors.PositionError` for a character that is not a
     column, a full column, or a move after the game has ended.
 
-    >>> state_from_moves("4453").board[-2:].tolist()  # the two bottom rows
-    [[0, 0, 0, -1, 0, 0, 0], [0, 0, 1, 1, 1, 0, 0]]
+    >>> state_from_moves("4453").board[-2:].tolist()  # the two bottom rows: X in columns 4 and 5, O in 3 and on 4
+    [[0, 0, 0, -1, 0, 0, 0], [0, 0, -1, 1, 1, 0, 0]]
     """
     from rlcourse.games import ConnectFour
 
@@ -223,6 +232,13 @@ def state_from_moves(moves: str) -> State:
         except IllegalMoveError as err:
             raise PositionError(f"move {i + 1} of {moves!r} (column {ch}) is illegal: {err}") from None
     return state
+
+
+_COLUMN_MASKS_CENTRE_FIRST = tuple(column_mask(col) for col in COLUMN_ORDER)
+
+
+def _first(pair):
+    return pair[0]
 
 
 class Solver:
@@ -246,20 +262,28 @@ class Solver:
         Precondition: the mover cannot win at once.
         """
         self.nodes += 1
-        candidates = non_losing_moves(current, mask)
+        # The non-losing moves (see non_losing_moves, written out here since this is the inner loop).
+        candidates = (mask + BOTTOM) & BOARD
+        threats = winning_spots(current ^ mask, mask)
+        forced = candidates & threats
+        if forced:
+            if forced & (forced - 1):  # two threats at once: only one can be blocked
+                return -((CELLS - moves) // 2)
+            candidates = forced
+        candidates &= ~(threats >> 1)
         if not candidates:  # every move lets the opponent win next move
             return -((CELLS - moves) // 2)
         if moves >= CELLS - 2:  # one move each left, and neither wins: a draw
             return 0
         low = -((CELLS - 2 - moves) // 2)  # the opponent cannot win at its next move
-        if alpha < low:
-            alpha = low
-            if alpha >= beta:
-                return alpha
         high = (CELLS - 1 - moves) // 2  # we cannot win at our next move
         key = current + mask
-        high = min(high, self.upper.get(key, high))
-        low = max(low, self.lower.get(key, low))
+        bound = self.lower.get(key)
+        if bound is not None and bound > low:
+            low = bound
+        bound = self.upper.get(key)
+        if bound is not None and bound < high:
+            high = bound
         if alpha < low:
             alpha = low
         if beta > high:
@@ -267,15 +291,18 @@ class Solver:
         if alpha >= beta:
             return alpha
 
-        # Order: most winning spots created first; among equals, central columns first (a stable sort).
-        ordered = []
-        for col in COLUMN_ORDER:
-            move = candidates & column_mask(col)
-            if move:
-                ordered.append((-winning_spots(current | move, mask).bit_count(), move))
-        ordered.sort(key=lambda pair: pair[0])
+        if candidates & (candidates - 1):  # several moves: most winning spots created first, then central columns
+            ordered = []
+            for col_mask in _COLUMN_MASKS_CENTRE_FIRST:
+                move = candidates & col_mask
+                if move:
+                    ordered.append((winning_spots(current | move, mask).bit_count(), move))
+            ordered.sort(key=_first, reverse=True)  # a stable sort: equal counts keep the centre-first order
+            ordered = [move for _, move in ordered]
+        else:
+            ordered = (candidates,)
 
-        for _, move in ordered:
+        for move in ordered:
             # Playing: the opponent's stones become the mover's (current ^ mask), the stone joins the mask.
             value = -self.negamax(current ^ mask, mask | move, moves + 1, -beta, -alpha)
             if value >= beta:
@@ -320,14 +347,16 @@ class Solver:
         return self._bounded_score(pos, -1, 1)
 
     def move_outcomes(self, pos: Position) -> dict[int, int]:
-        """Each legal column's outcome for the mover who plays it: +1 if it wins at once or by force, 0, -1."""
+        """Each legal column's outcome for the mover who plays it: +1 if it wins at once or by force, 0, -1.
+
+        Each move is solved on its own (the transposition table is shared). Solving
+        the position first and then asking one question per move is no faster on
+        positions from random games: most of the work is in the hardest move anyway.
+        """
         if pos.moves == CELLS:
             raise PositionError("the board is full; no move is legal")
-        result = {}
-        for col in range(WIDTH):
-            if pos.can_play(col):
-                result[col] = 1 if pos.is_winning_move(col) else -self.outcome(pos.play(col))
-        return result
+        return {col: 1 if pos.is_winning_move(col) else -self.outcome(pos.play(col))
+                for col in range(WIDTH) if pos.can_play(col)}
 
 
 def _checked_position(state: State) -> Position:
