@@ -5,7 +5,7 @@
 Game ``i`` is played with ``numpy.random.default_rng([seed, i])``: a ply drawn
 uniformly from 10 to 30, then that many uniformly random legal moves. The position
 reached is skipped if the game ended on the way or at it, or if an earlier game
-reached the same position. Otherwise :func:`rlcourse.solver.move_outcomes` labels
+reached the same position. Otherwise :func:`rlcourse.strength.label` labels
 every legal move, and the position is kept if it is *decisive*: its moves'
 outcome classes are not all equal. A kept position goes to the ``train`` split
 (held aside for learning curves) with probability 1/3, else to ``test``.
@@ -36,11 +36,11 @@ import time
 import numpy as np
 
 from rlcourse.games import ConnectFour
-from rlcourse.solver import Position, Solver, playable, winning_spots
+from rlcourse.solver import Position, Solver
+from rlcourse.strength import label
 
 OUT = pathlib.Path(__file__).resolve().parents[1] / "rlcourse" / "data" / "connect4_decisive.csv"
 FIELDS = ["moves", "ply", "outcome", "columns", "win_now", "must_block", "split", "game"]
-CLASS = {1: "W", 0: "D", -1: "L"}
 
 
 def random_position(game: ConnectFour, seed: int, index: int):
@@ -54,19 +54,6 @@ def random_position(game: ConnectFour, seed: int, index: int):
         if state.winner is not None:
             return None, moves, None
     return state, moves, ("train" if rng.random() < 1 / 3 else "test")
-
-
-def label(state, solver: Solver) -> dict:
-    pos = Position.from_state(state)
-    outcomes = solver.move_outcomes(pos)
-    moves_now = playable(pos.mask)
-    threats = winning_spots(pos.current ^ pos.mask, pos.mask) & moves_now
-    win_now = pos.can_win_next()
-    return {"outcome": max(outcomes.values()),
-            "columns": "".join(CLASS[outcomes[c]] if c in outcomes else "-" for c in range(7)),
-            "win_now": int(win_now),
-            "must_block": int(not win_now and threats != 0 and threats & (threats - 1) == 0),
-            "decisive": len(set(outcomes.values())) > 1}
 
 
 def main() -> None:
@@ -103,12 +90,12 @@ def main() -> None:
         if state is not None and (key := Position.from_state(state).key()) not in seen:
             seen.add(key)
             t = time.perf_counter()
-            row = label(state, Solver())
+            p = label(moves, Solver(), split)
             solve_s += time.perf_counter() - t
-            if row.pop("decisive"):
+            if p.decisive:
                 with args.out.open("a", newline="") as f:
-                    csv.DictWriter(f, FIELDS).writerow({"moves": moves, "ply": len(moves), **row, "split": split,
-                                                        "game": i})
+                    csv.writer(f).writerow([p.moves, p.ply, p.outcome, p.columns, int(p.win_now), int(p.must_block),
+                                            p.split, i])
                 rows += 1
         progress.write_text(f"{i} {rows}\n")
         if i % 50 == 0:

@@ -1,0 +1,135 @@
+"""Scoring players against the solver's labels: hand-made positions, perfect and worst players, the shipped set."""
+
+import numpy as np
+import pytest
+import torch
+
+from rlcourse.alphazero import AlphaZeroPlayer
+from rlcourse.errors import ConfigError, IllegalMoveError
+from rlcourse.games import ConnectFour
+from rlcourse.nets import PolicyValueNet
+from rlcourse.solver import Position, Solver
+from rlcourse.strength import (DecisivePosition, NetworkPlayer, decisive_positions, label, network_moves,
+                               solver_errors, wilson_interval)
+
+GAME = ConnectFour()
+WIN_NOW = "4625673163466623255575"  # X to move; labels LWWLL-W: one of the W columns wins at once
+MUST_BLOCK = "4763461463372427712337524"  # O threatens one cell; labels LLLLWLL: column 5 blocks it
+
+
+class Fixed:
+    """Plays the same column everywhere."""
+
+    def __init__(self, action):
+        self.action, self.name = action, f"column {action}"
+
+    def act(self, game, state, rng):
+        return self.action
+
+
+class BySolver:
+    """Perfect (an immediate win first) or worst play, from the solver's own move outcomes."""
+
+    def __init__(self, worst=False):
+        self.worst, self.name, self.solver = worst, "worst" if worst else "perfect", Solver()
+
+    def act(self, game, state, rng):
+        pos = Position.from_state(state)
+        outcomes = self.solver.move_outcomes(pos)
+        if self.worst:
+            return min(outcomes, key=outcomes.get)
+        return max(outcomes, key=lambda a: (outcomes[a], pos.is_winning_move(a)))
+
+
+def test_labels_of_the_hand_picked_positions():
+    win = label(WIN_NOW)
+    assert (win.columns, win.outcome, win.win_now, win.must_block, win.ply) == ("LWWLL-W", 1, True, False, 22)
+    block = label(MUST_BLOCK)
+    assert (block.columns, block.outcome, block.win_now, block.must_block) == ("LLLLWLL", 1, False, True)
+    assert label("727364").columns == "LLLLLLL" and not label("727364").decisive  # a double threat: all lose
+
+
+def test_an_immediate_win_taken_or_missed():
+    p = label(WIN_NOW)
+    state = p.state()
+    now = [a for a in range(7) if Position.from_state(state).is_winning_move(a)]
+    later = [a for a in range(7) if p.columns[a] == "W" and a not in now]
+    assert now and later
+    taken = solver_errors(GAME, Fixed(now[0]), [p])
+    assert (taken.errors, taken.win_positions, taken.missed_wins) == (0, 1, 0)
+    slower = solver_errors(GAME, Fixed(later[0]), [p])  # still a win, but not at once
+    assert (slower.errors, slower.missed_wins) == (0, 1)
+    thrown = solver_errors(GAME, Fixed(p.columns.index("L")), [p])
+    assert (thrown.errors, thrown.missed_wins, thrown.error_rate) == (1, 1, 1.0)
+
+
+def test_a_block_taken_or_missed():
+    p = label(MUST_BLOCK)
+    blocked = solver_errors(GAME, Fixed(4), [p])
+    assert (blocked.errors, blocked.block_positions, blocked.missed_blocks) == (0, 1, 0)
+    for a in (0, 1, 2, 3, 5, 6):
+        missed = solver_errors(GAME, Fixed(a), [p])
+        assert (missed.errors, missed.missed_blocks, missed.win_positions) == (1, 1, 0)
+
+
+def test_positions_that_are_not_decisive_are_refused():
+    with pytest.raises(ConfigError, match="not decisive"):
+        solver_errors(GAME, Fixed(0), [label(WIN_NOW), label("727364")])
+    with pytest.raises(ConfigError, match="no positions"):
+        solver_errors(GAME, Fixed(0), [])
+
+
+def test_an_illegal_move_is_named():
+    p = label(WIN_NOW)  # column 6 (action 5) is full
+    with pytest.raises(IllegalMoveError, match="illegal move 5"):
+        solver_errors(GAME, Fixed(5), [p])
+
+
+def late_positions(n=12):
+    return [p for p in decisive_positions("all") if p.ply >= 20][:n]
+
+
+def test_perfect_and_worst_players():
+    positions = late_positions()
+    perfect = solver_errors(GAME, BySolver(), positions)
+    assert (perfect.errors, perfect.missed_wins, perfect.missed_blocks) == (0, 0, 0)
+    worst = solver_errors(GAME, BySolver(worst=True), positions)
+    assert worst.errors == worst.positions == len(positions)  # in a decisive position the worst move is an error
+    assert worst.missed_wins == worst.win_positions and worst.missed_blocks == worst.block_positions
+
+
+def test_the_shipped_set():
+    rows = decisive_positions("all")
+    train, test = decisive_positions("train"), decisive_positions("test")
+    assert len(rows) == len(train) + len(test) >= 400
+    assert 0.25 < len(train) / len(rows) < 0.42  # about a third held aside
+    assert len({p.moves for p in rows}) == len(rows)
+    assert all(10 <= p.ply <= 30 and p.decisive for p in rows)
+    assert all(p.outcome == max(p.action_outcome(a) for a in range(7) if p.columns[a] != "-") for p in rows)
+    for p in late_positions(20):  # the labels are the solver's
+        assert label(p.moves, split=p.split) == p
+    with pytest.raises(ConfigError, match="split"):
+        decisive_positions("validation")
+
+
+def test_wilson_interval_by_hand():
+    assert wilson_interval(0, 10) == (0.0, 0.2775)  # z^2/n / (1 + z^2/n) with z^2/n = 0.38416
+    assert wilson_interval(5, 10) == (0.2366, 0.7634)  # 0.5 -+ 1.96/1.38416 * sqrt(0.025 + 0.0096)
+    assert wilson_interval(10, 10) == (0.7225, 1.0)
+
+
+def test_batched_network_moves_match_the_alphazero_player():
+    torch.manual_seed(0)
+    net = PolicyValueNet(6, 7, 7, channels=8, blocks=1).eval()
+    states = [p.state() for p in decisive_positions("all")[:8]]
+    for simulations in (0, 16):
+        batched = network_moves(net, GAME, states, simulations, np.random.default_rng(0))
+        if simulations:
+            one_by_one = [AlphaZeroPlayer(net, simulations).act(GAME, s, np.random.default_rng(0)) for s in states]
+        else:
+            from rlcourse.alphazero import evaluate_states
+            one_by_one = [int(np.argmax(evaluate_states(net, GAME, [s])[0][0])) for s in states]
+        assert batched == one_by_one
+    assert NetworkPlayer(net, 0).name == "network (no search)"
+    with pytest.raises(ConfigError, match="simulations"):
+        NetworkPlayer(net, -1)
