@@ -18,6 +18,8 @@ Each module holds one idea of the book and is meant to be read top to bottom:
 ``rlcourse.minimax``      exact minimax and depth-limited alpha-beta
 ``rlcourse.mcts``         Monte Carlo tree search (UCT and PUCT)
 ``rlcourse.arena``        players and matches between them
+``rlcourse.solver``       a perfect Connect Four solver (bitboards, alpha-beta)
+``rlcourse.strength``     judging a Connect Four player by perfect play
 ``rlcourse.alphago``      AlphaGo's recipe: REINFORCE against a pool, a value net, mixed leaves
 ``rlcourse.alphazero``    AlphaZero-style self-play
 ``rlcourse.check``        autograders for the book's exercises

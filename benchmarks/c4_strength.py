@@ -1,0 +1,94 @@
+"""Connect Four players judged by perfect play: error rates on the shipped decisive positions.
+
+    python benchmarks/c4_strength.py [--split test] [--limit N]
+
+For each player, one move in every position of the split (``rlcourse.strength``):
+the error rate (a move that worsens the outcome class) with Wilson's 95% interval,
+missed immediate wins and missed blocks of a single threat, counted apart. The
+shipped AlphaZero agent plays as :class:`rlcourse.alphazero.AlphaZeroPlayer` does
+(PUCT, no noise, the most visited move), with the searches of all positions run
+side by side so that the network sees the leaves in batches
+(:func:`rlcourse.strength.network_moves`; tests/test_strength.py checks that
+the moves are the same). Prints a table and writes it to benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import pathlib
+import sys
+import time
+
+import torch
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from _report import machine, markdown_table, write_section  # noqa: E402
+
+from rlcourse.arena import make_player  # noqa: E402
+from rlcourse.checkpoints import load_policy  # noqa: E402
+from rlcourse.games import ConnectFour  # noqa: E402
+from rlcourse.strength import NetworkPlayer, decisive_positions, solver_errors  # noqa: E402
+
+AGENT = pathlib.Path(__file__).resolve().parents[1] / "rlcourse" / "agents" / "alphazero-connect4.pt"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--split", default="test", choices=["train", "test", "all"])
+    parser.add_argument("--limit", type=int, default=None, help="only the first N positions (a quick check)")
+    parser.add_argument("--simulations", type=int, nargs="+", default=[64, 256, 1024])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    game = ConnectFour()
+    positions = decisive_positions(args.split)[: args.limit]
+    net, _ = load_policy(AGENT, env_id="connect4")
+    players = [NetworkPlayer(net, s, name=f"shipped AlphaZero, {s} simulations") for s in args.simulations]
+    players += [NetworkPlayer(net, 0, name="shipped network, no search (policy argmax)")]
+    players += [make_player(spec, game) for spec in ("alphabeta:4", "mcts:1000", "random")]
+
+    plies = collections.Counter(p.ply for p in positions)
+    print(f"{len(positions)} positions ({args.split}), plies {min(plies)}-{max(plies)}; "
+          f"{sum(p.win_now for p in positions)} with a win at once, {sum(p.must_block for p in positions)} "
+          f"with a single threat to block", flush=True)
+    rows = []
+    for player in players:
+        start = time.perf_counter()
+        r = solver_errors(game, player, positions, seed=args.seed)
+        seconds = time.perf_counter() - start
+        lo, hi = r.interval
+        rows.append([player.name, f"{r.error_rate:.1%} [{lo:.1%}, {hi:.1%}]", f"{r.errors}/{r.positions}",
+                     f"{r.missed_wins}/{r.win_positions}", f"{r.missed_blocks}/{r.block_positions}",
+                     f"{seconds / r.positions * 1000:.0f}"])
+        print(rows[-1], flush=True)
+    header = ["player", "error rate [95% Wilson]", "errors", "missed wins at once", "missed blocks",
+              "ms per move"]
+    table = markdown_table(header, rows)
+    print(table)
+    if args.no_write or args.limit is not None:
+        return
+    by_outcome = collections.Counter(p.outcome for p in positions)
+    body = f"""## Connect Four players judged by perfect play
+
+Command: `python benchmarks/c4_strength.py`
+Machine: {machine()}.
+
+The `{args.split}` split of `rlcourse/data/connect4_decisive.csv`: {len(positions)} decisive positions from uniformly
+random games (plies {min(plies)} to {max(plies)}; the mover wins in {by_outcome[1]}, draws in {by_outcome[0]}, loses in
+{by_outcome[-1]} under perfect play), labelled by `rlcourse.solver`. An error is a move that worsens the outcome
+class (win to draw or loss, draw to loss); missed wins are counted among the {sum(p.win_now for p in positions)}
+positions with a win at once, missed blocks among the {sum(p.must_block for p in positions)} with a single threat
+to block and no win. One move per position, seed {args.seed}; the AlphaZero rows search all positions side by side
+with the leaves evaluated in batches (the same moves as `AlphaZeroPlayer`), so their ms per move is an average over
+a batch.
+
+{table}
+"""
+    write_section("c4_strength", body)
+
+
+if __name__ == "__main__":
+    main()
