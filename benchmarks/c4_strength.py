@@ -81,7 +81,7 @@ random games (plies {min(plies)} to {max(plies)}; the mover wins in {by_outcome[
 {by_outcome[-1]} under perfect play), labelled by `rlcourse.solver`. An error is a move that worsens the outcome
 class (win to draw or loss, draw to loss); missed wins are counted among the {sum(p.win_now for p in positions)}
 positions with a win at once, missed blocks among the {sum(p.must_block for p in positions)} with a single threat
-to block and no win. One move per position, seed {args.seed}; the AlphaZero rows search all positions side by side
+to block and no win (a missed win at once is an error only if the move played does not win later as well). One move per position, seed {args.seed}; the AlphaZero rows search all positions side by side
 with the leaves evaluated in batches (the same moves as `AlphaZeroPlayer`), so their ms per move is an average over
 a batch.
 
