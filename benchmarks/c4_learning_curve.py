@@ -6,7 +6,9 @@ Reads the snapshots that ``rlcourse train alphazero`` keeps in
 ``RUN_FOLDER/iterations/NNNN.pt`` and judges each network on the held-aside
 split (``train``) of the shipped decisive positions (``rlcourse.strength``):
 alone (the policy head's move) and with ``--simulations`` of search, as it
-searched in training (the ``win_in_one`` setting of its config). Writes the
+searched in training (the ``win_in_one`` setting of its config), with
+:func:`rlcourse.strength.held_aside_errors`, which ``rlcourse train alphazero``
+now also runs after every iteration. Writes the
 curve to ``rlcourse/agents/alphazero-connect4-curve.csv``, beside the shipped
 agent (``--out`` to write elsewhere; the Connect Four chapter plots it), and a
 summary to benchmarks/RESULTS.md.
@@ -25,10 +27,9 @@ import torch
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from _report import machine, markdown_table, write_section  # noqa: E402
 
-from rlcourse.alphazero import AlphaZeroPlayer  # noqa: E402
 from rlcourse.checkpoints import load_policy  # noqa: E402
 from rlcourse.games import ConnectFour  # noqa: E402
-from rlcourse.strength import decisive_positions, solver_errors  # noqa: E402
+from rlcourse.strength import decisive_positions, held_aside_errors  # noqa: E402
 
 #: The curve of the shipped agent's run, kept beside it in the package (the Connect Four chapter plots it).
 CURVE = pathlib.Path(__file__).resolve().parents[1] / "rlcourse" / "agents" / "alphazero-connect4-curve.csv"
@@ -50,15 +51,10 @@ def main() -> None:
         start = time.perf_counter()
         net, checkpoint = load_policy(path, env_id="connect4")
         win_in_one = bool(checkpoint["config"].get("win_in_one", False))
-        alone = solver_errors(game, AlphaZeroPlayer(net, 0), positions, seed=0)
-        searched = solver_errors(game, AlphaZeroPlayer(net, args.simulations, win_in_one=win_in_one), positions,
-                                 seed=0)
         extra = checkpoint["extra"]
         rows.append({"iteration": extra["iteration"], "games_played": extra["games_played"],
-                     "wall_s": round(extra["wall_s"], 1), "error_alone": round(alone.error_rate, 4),
-                     "error_search": round(searched.error_rate, 4), "missed_wins_alone": alone.missed_wins,
-                     "missed_blocks_alone": alone.missed_blocks, "missed_wins_search": searched.missed_wins,
-                     "missed_blocks_search": searched.missed_blocks})
+                     "wall_s": round(extra["wall_s"], 1),
+                     **held_aside_errors(game, net, args.simulations, win_in_one)})
         print(rows[-1], f"({time.perf_counter() - start:.1f} s)", flush=True)
     with open(args.out, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -206,6 +206,7 @@ def _train_alphazero(args) -> dict:
     from rlcourse.arena import make_player, match_schedule
     from rlcourse.checkpoints import save
     from rlcourse.games import make_game
+    from rlcourse.strength import held_aside_errors
 
     module, config = _config(args)
     game = make_game(args.game)
@@ -223,7 +224,9 @@ def _train_alphazero(args) -> dict:
     def progress(result):
         bar.update(1)
         last = result.iterations[-1]
-        bar.set_postfix(games=result.games_played, value_loss=f"{last['value_loss']:.3f}", refresh=False)
+        # The learning curve by perfect play, on positions held aside from every reported figure.
+        last.update(held_aside_errors(game, result.net, config.simulations, config.win_in_one))
+        bar.set_postfix(games=result.games_played, error=f"{last['error_alone']:.3f}", refresh=False)
         # The network after every iteration: an interrupted run keeps its work, and the snapshots show the run.
         record = dict(algo="alphazero", env_id=args.game,
                       config={k: (list(v) if isinstance(v, tuple) else v) for k, v in result.summary()["config"].items()},

@@ -73,7 +73,7 @@ from rlcourse.minimax import solve
 from rlcourse.solver import Position, Solver, column_mask, playable, state_from_moves, winning_spots
 
 __all__ = ["PerfectPlayReport", "exhaustive_check", "argmax_moves", "DecisivePosition", "label",
-           "decisive_positions", "SolverErrors", "wilson_interval", "solver_errors"]
+           "decisive_positions", "SolverErrors", "wilson_interval", "solver_errors", "held_aside_errors"]
 
 CLASS_LETTERS = {1: "W", 0: "D", -1: "L"}
 SPLITS = ("train", "test", "all")
@@ -309,3 +309,26 @@ def solver_errors(game: Game, player, positions: list[DecisivePosition], seed: i
             missed_blocks += not threat & column_mask(a)
     return SolverErrors(len(positions), int(errors), sum(p.win_now for p in positions), int(missed_wins),
                         sum(p.must_block for p in positions), int(missed_blocks))
+
+
+def held_aside_errors(game: Game, net, simulations: int = 64, win_in_one: bool = False) -> dict:
+    """Error rates of a network during training, on what is held aside for learning curves.
+
+    Connect Four: the ``train`` split of the decisive positions, played by the network
+    alone (``error_alone``) and with ``simulations`` of search (``error_search``).
+    Tic-tac-toe: the share of the positions of :func:`exhaustive_check` where the network
+    alone errs (a search per position at every iteration would cost more than the training).
+    """
+    from rlcourse.alphazero import AlphaZeroPlayer
+
+    if game.name == "tictactoe":
+        alone = AlphaZeroPlayer(net, 0)
+        report = exhaustive_check(game, lambda states: alone.moves(game, states))
+        return {"error_alone": round(report.errors / report.positions, 4)}
+    if game.name != "connect4":
+        raise ConfigError(f"no held-aside measure of strength for {game.name}")
+    positions = decisive_positions("train")
+    alone = solver_errors(game, AlphaZeroPlayer(net, 0), positions, seed=0)
+    searched = solver_errors(game, AlphaZeroPlayer(net, simulations, win_in_one=win_in_one), positions, seed=0)
+    return {"error_alone": round(alone.error_rate, 4), "error_search": round(searched.error_rate, 4),
+            "missed_wins_search": searched.missed_wins, "missed_blocks_search": searched.missed_blocks}

@@ -8,7 +8,8 @@ from rlcourse.alphazero import AlphaZeroPlayer
 from rlcourse.errors import ConfigError, IllegalMoveError
 from rlcourse.games import ConnectFour
 from rlcourse.solver import Position, Solver
-from rlcourse.strength import DecisivePosition, decisive_positions, label, solver_errors, wilson_interval
+from rlcourse.strength import (DecisivePosition, decisive_positions, held_aside_errors, label, solver_errors,
+                               wilson_interval)
 
 GAME = ConnectFour()
 WIN_NOW = "4625673163466623255575"  # X to move; labels LWWLL-W: one of the W columns wins at once
@@ -140,3 +141,18 @@ def test_batched_moves_match_the_alphazero_player_one_position_at_a_time(monkeyp
             assert row[move] == row[GAME.legal_mask(s)].max()  # the most visited (ties broken at random)
     with pytest.raises(ConfigError, match="simulations"):
         AlphaZeroPlayer(torch.nn.Identity(), -1)
+
+
+def test_held_aside_errors_during_training():
+    from rlcourse import alphazero
+    from rlcourse.games import TicTacToe
+
+    net = alphazero.make_net(GAME, alphazero.Config(game="connect4", channels=8, blocks=1))
+    row = held_aside_errors(GAME, net, simulations=16, win_in_one=True)
+    assert set(row) == {"error_alone", "error_search", "missed_wins_search", "missed_blocks_search"}
+    assert 0 < row["error_alone"] <= 1 and 0 <= row["error_search"] <= 1
+    # Whatever the network, the one-ply check takes every win in one and blocks every single threat.
+    assert row["missed_wins_search"] == 0 and row["missed_blocks_search"] == 0
+    ttt = TicTacToe()
+    untrained = alphazero.make_net(ttt, alphazero.Config())
+    assert 0.1 < held_aside_errors(ttt, untrained)["error_alone"] < 1
