@@ -270,6 +270,12 @@ class SolverErrors:
     def missed_block_rate(self) -> float:
         return self.missed_blocks / self.block_positions if self.block_positions else math.nan
 
+    def __str__(self) -> str:
+        low, high = self.interval
+        return (f"{self.errors} errors in {self.positions} positions: {self.error_rate:.1%} [{low:.1%}, {high:.1%}] "
+                f"(95%); a win in one not taken in {self.missed_wins} of {self.win_positions}, "
+                f"a single threat not blocked in {self.missed_blocks} of {self.block_positions}")
+
     def as_dict(self) -> dict:
         return {"positions": self.positions, "errors": self.errors, "error_rate": self.error_rate,
                 "interval": list(self.interval), "win_positions": self.win_positions,

@@ -8,8 +8,8 @@ from rlcourse.alphazero import AlphaZeroPlayer
 from rlcourse.errors import ConfigError, IllegalMoveError
 from rlcourse.games import ConnectFour
 from rlcourse.solver import Position, Solver
-from rlcourse.strength import (DecisivePosition, decisive_positions, held_aside_errors, label, solver_errors,
-                               wilson_interval)
+from rlcourse.strength import (DecisivePosition, SolverErrors, decisive_positions, held_aside_errors, label,
+                               solver_errors, wilson_interval)
 
 GAME = ConnectFour()
 WIN_NOW = "4625673163466623255575"  # X to move; labels LWWLL-W: one of the W columns wins at once
@@ -156,3 +156,9 @@ def test_held_aside_errors_during_training():
     ttt = TicTacToe()
     untrained = alphazero.make_net(ttt, alphazero.Config())
     assert 0.1 < held_aside_errors(ttt, untrained)["error_alone"] < 1
+
+
+def test_solver_errors_read_as_a_sentence():
+    assert str(SolverErrors(606, 36, 297, 47, 70, 0)) == (
+        "36 errors in 606 positions: 5.9% [4.3%, 8.1%] (95%); a win in one not taken in 47 of 297, "
+        "a single threat not blocked in 0 of 70")
