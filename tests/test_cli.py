@@ -216,3 +216,14 @@ def test_arena_bad_input(args, message, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_play_tictactoe_against_the_shipped_agent_which_never_loses(monkeypatch, capsys):
+    """No --opponent: the shipped tic-tac-toe agent, perfect by the exhaustive check, whoever opens."""
+    import itertools
+
+    for second in (False, True):
+        moves = itertools.cycle(str(a) for a in range(9))  # every cell in turn: illegal ones are asked again
+        monkeypatch.setattr("builtins.input", lambda prompt="": next(moves))
+        assert main(["play", "tictactoe"] + (["--second"] if second else [])) == 0
+        assert capsys.readouterr().out.strip().splitlines()[-1] in ("you lose", "a draw")
