@@ -101,8 +101,8 @@ class Config:
     gate_threshold: float = 0.55
     """Score the trained network needs to replace the best."""
     games_per_chunk: int = 32
-    """Self-play games played as one batch from one seed: the unit of work of a worker, so that the result does
-    not depend on how many workers there are."""
+    """Self-play games played as one batch from one seed, the unit of work of a worker (so that the result does
+    not depend on how many workers there are)."""
     workers: int = 2
     """Processes playing self-play games side by side (a script that uses more than one needs the usual
     ``if __name__ == "__main__":`` guard, since the workers are started with ``spawn``)."""
@@ -347,7 +347,7 @@ class AlphaZeroPlayer:
         return [argmax_moves(row, game.legal_mask(s)) for row, s in zip(scores, states)]
 
     def act_batch(self, game: Game, states: list[State], rng: np.random.Generator) -> list[int]:
-        """The move in each of ``states``, the searches run side by side (the same moves as :meth:`act` one by one,
+        """The move in each of ``states``, the searches run side by side (the same moves as ``act`` one by one,
         with the leaves evaluated in batches)."""
         actions = []
         for s, row in zip(states, self.scores(game, states, rng)):

@@ -161,7 +161,7 @@ class Position:
 
     @classmethod
     def from_state(cls, state: State) -> Position:
-        """The bitboards of a :class:`rlcourse.games.ConnectFour` state (row 0 at the top, +1 the first player)."""
+        """The bitboards of a ``ConnectFour`` state (row 0 at the top, +1 the first player)."""
         board = np.asarray(getattr(state, "board", None))
         if board.shape != (HEIGHT, WIDTH):
             raise PositionError(f"a Connect Four state needs a {HEIGHT}x{WIDTH} board, got shape {board.shape}")
@@ -366,7 +366,7 @@ def _checked_position(state: State) -> Position:
 
 
 def outcome(state: State, solver: Solver | None = None) -> int:
-    """The outcome of ``state`` (a :class:`rlcourse.games.ConnectFour` state) for the player to move, under
+    """The outcome of ``state`` (a ``ConnectFour`` state) for the player to move, under
     perfect play: +1, 0 or -1. A finished game gets its result from that player's view."""
     if state.winner is not None:
         return 0 if state.winner == 0 else (1 if state.winner == state.player else -1)

@@ -170,9 +170,9 @@ class DecisivePosition:
     moves: str
     """The move string, columns 1-7 (Pons' notation)."""
     outcome: int
-    """The position's outcome under perfect play: +1, 0, -1."""
+    """The position's outcome under perfect play (+1, 0 or -1)."""
     columns: str
-    """One character per column: ``W``, ``D``, ``L``, the mover's outcome after playing it, or ``-`` (full)."""
+    """One character per column, ``W``, ``D`` or ``L`` (the mover's outcome after playing it) or ``-`` (full)."""
     win_now: bool
     """The mover has a move that wins at once."""
     must_block: bool
@@ -200,7 +200,7 @@ class DecisivePosition:
 
 
 def label(moves: str, solver: Solver | None = None, split: str = "test") -> DecisivePosition:
-    """Solve every move of the position after ``moves`` (decisive or not: see :attr:`DecisivePosition.decisive`)."""
+    """Solve every move of the position after ``moves`` (decisive or not: see ``DecisivePosition.decisive``)."""
     state = state_from_moves(moves)
     if state.winner is not None:
         raise PositionError(f"the game is over after {moves!r}; there is no move to judge")

@@ -40,9 +40,9 @@ class State:
 class Game(ABC):
     """Rules of a two-player, zero-sum, perfect-information board game. See :mod:`rlcourse.games`.
 
-    A game says where a move's stone lands (:meth:`_landing`), whether a move is open
-    (:meth:`_is_open`) and whether a set of stones holds a winning line (:meth:`_wins`),
-    all on bitboards; :meth:`next_state` and :meth:`random_playout` are built on those.
+    A game says where a move's stone lands (``_landing``), whether a move is open
+    (``_is_open``) and whether a set of stones holds a winning line (``_wins``),
+    all on bitboards; ``next_state`` and ``random_playout`` are built on those.
     """
 
     name: str
@@ -119,7 +119,7 @@ class Game(ABC):
         """Play uniformly random legal moves from ``state`` to the end; return the winner (+1, -1, or 0 for a draw).
 
         ``trace``, if given, gets the actions played appended to it. This generic version
-        goes through :meth:`next_state`; games override it with a loop on bitboards alone.
+        goes through ``next_state``; games override it with a loop on bitboards alone.
         """
         while state.winner is None:
             a = int(rng.choice(self.legal_actions(state)))
