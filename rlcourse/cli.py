@@ -7,6 +7,7 @@
     rlcourse train dqn --env CartPole-v1 --seed 0
     rlcourse evaluate runs/cartpole/policy.safetensors --episodes 100 --json
     rlcourse sweep ppo --env CartPole-v1 --seeds 0-9 --set lr=3e-4,1e-3 --out runs/lr-sweep
+    rlcourse sweep ppo --env Pendulum-v1 --seeds 0-4 --set total_steps=16384 --variant default --variant gsde=false
 
 ``train`` shows a progress bar on stderr, trains until the env is solved by
 the protocol (:mod:`rlcourse.evaluation`) or the budget is spent, and writes
@@ -218,12 +219,16 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=_non_negative_int, default=2_000_000, help="seed of the evaluation env (default: %(default)s)")
     ev.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
 
-    sw = commands.add_parser("sweep", help="train a learner on a grid of seeds x settings and tabulate the runs")
-    sw.add_argument("algo", choices=["reinforce", "a2c", "ppo"], help="the learner")
+    sw = commands.add_parser("sweep", help="train a learner on a grid of seeds x settings (or an ablation of "
+                                           "variants) and tabulate the runs")
+    sw.add_argument("algo", choices=["reinforce", "a2c", "ppo", "dqn"], help="the learner")
     sw.add_argument("--env", default="CartPole-v1", help="Gymnasium env id (default: %(default)s)")
     sw.add_argument("--seeds", type=_seeds, default=list(range(10)), help="seeds such as 0-9 or 0,3,5 (default: 0-9)")
     sw.add_argument("--set", action="append", default=[], metavar="KEY=V1,V2,...", dest="settings",
                     help="a config field and its values (repeat for a grid), such as lr=0.001,0.005 or hidden=16x16")
+    sw.add_argument("--variant", action="append", default=[], metavar="KEY=V[,KEY=V...]", dest="variants",
+                    help="an ablation: one variant, a change of one or more fields (repeat, one change at a time); "
+                         "'default' is the unchanged baseline, such as --variant default --variant gsde=false")
     sw.add_argument("--backend", choices=["local", "ray"], default="local",
                     help="where the runs go: this machine, or Ray tasks (default: %(default)s)")
     sw.add_argument("--address", default=None, metavar="ADDR",
@@ -247,7 +252,7 @@ def _seeds(text: str) -> list[int]:
 
 def _sweep(args) -> dict:
     from rlcourse.errors import ConfigError
-    from rlcourse.sweep import parse_setting, sweep
+    from rlcourse.sweep import parse_setting, parse_variant, sweep
 
     settings: dict = {}
     for text in args.settings:
@@ -255,9 +260,15 @@ def _sweep(args) -> dict:
         if key in settings:
             raise ConfigError(f"--set {key} is given twice; list all its values in one: --set {key}=V1,V2,...")
         settings[key] = values
+    variants: dict = {}
+    for text in args.variants:
+        name, change = parse_variant(args.algo, text)
+        if name in variants:
+            raise ConfigError(f"--variant {text} is given twice")
+        variants[name] = change
     out = args.out or pathlib.Path("runs") / f"sweep-{args.algo}-{args.env}"
     result = sweep(args.algo, args.env, args.seeds, settings, out, backend=args.backend, workers=args.workers,
-                   address=args.address, progress=not args.no_progress)
+                   address=args.address, progress=not args.no_progress, variants=variants or None)
     if not args.json:
         print(result.markdown() + f"\nwrote {out}/ (runs.csv, summary.csv, summary.md, learning_curves.png)")
     return {"out": str(out), "runs": len(result.records), "table": result.table()}

@@ -139,6 +139,7 @@ def train_learner(algo: str, config, out, progress: bool = True, command: str | 
                           f"(or train_alphazero)")
     module = importlib.import_module(f"rlcourse.{algo}")
     out = prepare_out(out)
+    threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small networks: one thread is fastest, and leaves a core for the envs
     by_episode = algo == "reinforce"
     bar = tqdm(total=config.max_episodes if by_episode else config.total_steps, unit="ep" if by_episode else "step",
@@ -165,6 +166,7 @@ def train_learner(algo: str, config, out, progress: bool = True, command: str | 
                                   f"and the curves so far to {summary['out']}/") from None
     finally:
         bar.close()
+        torch.set_num_threads(threads)  # as the caller had it (a notebook's later cells are not changed)
     return _write_learner_run(algo, result, out, extra)
 
 

@@ -1,6 +1,6 @@
 """Sweeps: one learner on a grid of seeds x settings, one run folder per cell, and a table of the results.
 
-A sweep trains ``algo`` (``reinforce``, ``a2c`` or ``ppo``) on ``env_id`` once for
+A sweep trains ``algo`` (``reinforce``, ``a2c``, ``ppo`` or ``dqn``) on ``env_id`` once for
 every seed and every combination of the settings' values, each run through
 :func:`rlcourse.runs.train_learner` into its own folder::
 
@@ -12,9 +12,18 @@ every seed and every combination of the settings' values, each run through
     OUT/summary.md        the same as a Markdown table, and the failed runs with their errors
     OUT/learning_curves.png   the evaluation return against env steps, median and quartiles per setting
 
-*To solve* is the protocol's (:mod:`rlcourse.evaluation`): the first evaluation
-whose mean return reaches the env's threshold; its env steps and its wall time
-since the start of the run (evaluations included) are the run's steps and
+A grid is the product of the settings' values. An *ablation* changes one thing
+at a time instead: ``variants`` names each change (a config field, or several,
+and one value each), and every variant is run on every seed (and, if
+``settings`` varies too, at every point of its grid); a variant with no change,
+``{}``, is the baseline.
+
+*To solve* is the learner's own rule, the one its run stops on and calls
+``solved`` (:func:`rlcourse.evaluation.solved_by`): the protocol's (the first
+evaluation whose mean return reaches the env's threshold) for A2C, PPO and DQN,
+and REINFORCE's ``solved_on`` and ``solved_after`` (by default: every episode of
+an evaluation at the threshold). The solving evaluation's env steps and its wall
+time since the start of the run (evaluations included) are the run's steps and
 seconds to solve. A run that raises an error is a *failed* run: it is recorded
 with its error, counts as not solved, and shows in the table.
 
@@ -32,6 +41,11 @@ each run is seeded by its own seed, so where it runs does not change it.
 ...                out=tempfile.mkdtemp(), progress=False)
 >>> [(row["setting"], row["runs"], row["failed"]) for row in result.table()]
 [('lr=0.01', 2, 0), ('lr=-1', 2, 2)]
+>>> ablation = sweep("reinforce", "CartPole-v1", seeds=[0], settings={"max_episodes": [3]},
+...                  variants={"baseline": {}, "no clipping": {"max_grad_norm": None}},
+...                  out=tempfile.mkdtemp(), progress=False)
+>>> [(r["name"], r["folder"]) for r in ablation.records]
+[('baseline', 'default/seed0'), ('no clipping', 'max_grad_norm=None/seed0')]
 """
 
 from __future__ import annotations
@@ -46,11 +60,11 @@ import tempfile
 
 from rlcourse.errors import ConfigError, TrainingInterrupted
 
-__all__ = ["ALGOS", "parse_seeds", "parse_setting", "make_config", "run_name", "sweep", "SweepResult",
-           "read_curve"]
+__all__ = ["ALGOS", "parse_seeds", "parse_setting", "parse_variant", "make_config", "run_name", "sweep",
+           "SweepResult", "read_curve"]
 
 #: The learners a sweep can run.
-ALGOS = ("reinforce", "a2c", "ppo")
+ALGOS = ("reinforce", "a2c", "ppo", "dqn")
 RECORD = "record.json"
 """The file that marks a run as finished (written last, atomically)."""
 
@@ -77,7 +91,8 @@ def parse_seeds(text: str) -> list[int]:
 def _fields(algo: str) -> dict:
     """The config fields of ``algo`` and their defaults."""
     if algo not in ALGOS:
-        raise ConfigError(f"unknown learner {algo!r} for a sweep; use one of {', '.join(ALGOS)}")
+        raise ConfigError(f"unknown learner {algo!r} for a sweep; use one of {', '.join(ALGOS)}"
+                          + (" (AlphaZero trains with rlcourse train alphazero)" if algo == "alphazero" else ""))
     import importlib
 
     config_class = importlib.import_module(f"rlcourse.{algo}").Config
@@ -117,15 +132,48 @@ def parse_setting(algo: str, text: str) -> tuple[str, list]:
     """
     fields = _fields(algo)
     key, eq, values = text.partition("=")
-    key = key.strip().replace("-", "_")
-    if not eq or not key or not values.strip():
+    if not eq or not key.strip() or not values.strip():
         raise ConfigError(f"--set takes key=value1,value2,... (such as lr=0.001,0.005), got {text!r}")
-    if key in ("env_id", "seed"):
-        raise ConfigError(f"--set {key}: give the env with --env and the seeds with --seeds")
-    if key not in fields:
-        raise ConfigError(f"--set {key}: {algo} has no such setting; it has "
-                          f"{', '.join(k for k in fields if k not in ('env_id', 'seed'))}")
+    key = _check_key(algo, fields, key, "--set")
     return key, [_value(key, v, fields[key]) for v in values.split(",")]
+
+
+def _check_key(algo: str, fields: dict, key: str, flag: str) -> str:
+    """``key`` as a config field of ``algo`` that a sweep may set (not the env or the seed)."""
+    key = key.strip().replace("-", "_")
+    if key in ("env_id", "seed"):
+        raise ConfigError(f"{flag} {key}: give the env with --env and the seeds with --seeds")
+    if key not in fields:
+        raise ConfigError(f"{flag} {key}: {algo} has no such setting; it has "
+                          f"{', '.join(k for k in fields if k not in ('env_id', 'seed'))}")
+    return key
+
+
+def parse_variant(algo: str, text: str) -> tuple[str, dict]:
+    """``key=value[,key=value...]`` (or ``default``, no change) as one variant of an ablation: its name and its
+    change, each value of its field's type.
+
+    >>> parse_variant("ppo", "gsde=false")
+    ('gsde=False', {'gsde': False})
+    >>> parse_variant("ppo", "normalize-rewards=false,max_grad_norm=none")
+    ('normalize_rewards=False_max_grad_norm=None', {'normalize_rewards': False, 'max_grad_norm': None})
+    >>> parse_variant("ppo", "default")
+    ('default', {})
+    """
+    fields = _fields(algo)
+    if text.strip().lower() == "default":
+        return "default", {}
+    change = {}
+    for part in text.split(","):
+        key, eq, value = part.partition("=")
+        if not eq or not key.strip() or not value.strip():
+            raise ConfigError(f"--variant takes key=value[,key=value...] (such as gsde=false) or default, "
+                              f"got {text!r}")
+        key = _check_key(algo, fields, key, "--variant")
+        if key in change:
+            raise ConfigError(f"--variant {text!r} sets {key} twice")
+        change[key] = _value(key, value, fields[key])
+    return run_name(change, list(change)), change
 
 
 def make_config(algo: str, env_id: str, seed: int, setting: dict):
@@ -161,17 +209,20 @@ def _write_text(path: pathlib.Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _solve_point(folder: pathlib.Path, env_id: str) -> dict | None:
-    """The first evaluation of a run that reached the env's threshold (None: none did)."""
+def _solve_point(folder: pathlib.Path, config) -> dict | None:
+    """The first evaluation at which a run was solved by its learner's own rule (None: none was)."""
     import csv
 
-    from rlcourse.evaluation import solved_threshold
+    from rlcourse.evaluation import solved_by, solved_threshold
 
-    threshold = solved_threshold(env_id)
+    threshold = solved_threshold(config.env_id)
+    consecutive, statistic = getattr(config, "solved_after", 1), getattr(config, "solved_on", "mean")
     with open(folder / "evaluations.csv", newline="") as f:
-        for row in csv.DictReader(f):
-            if threshold is not None and float(row["mean"]) >= threshold:
-                return row
+        rows = list(csv.DictReader(f))
+    numbers = [{k: float(row[k]) for k in ("mean", "min")} for row in rows]
+    for k, row in enumerate(rows):
+        if solved_by(numbers[:k + 1], threshold, consecutive, statistic):
+            return row
     return None
 
 
@@ -194,12 +245,13 @@ def _run(algo: str, env_id: str, seed: int, setting: dict, folder: str) -> dict:
     folder = pathlib.Path(folder)
     record = _identity(algo, env_id, seed, setting)
     try:
-        summary = train_learner(algo, make_config(algo, env_id, seed, setting), folder, progress=False)
+        config = make_config(algo, env_id, seed, setting)
+        summary = train_learner(algo, config, folder, progress=False)
     except (KeyboardInterrupt, TrainingInterrupted):
         raise
     except Exception as err:  # a failed run is a result: recorded, shown in the table, retried next time
         return _failed(algo, env_id, (seed, setting), err)
-    point = _solve_point(folder, env_id)
+    point = _solve_point(folder, config)
     return {**record, "status": "ok", "solved": point is not None,
             "steps_to_solve": None if point is None else int(point["env_steps"]),
             "episodes_to_solve": int(point["episode"]) if point and point.get("episode") else None,  # REINFORCE
@@ -229,9 +281,14 @@ class SweepResult:
         """The records of the runs whose setting has these values (all runs without arguments)."""
         return [r for r in self.records if all(r["setting"].get(k) == _text(v) for k, v in setting.items())]
 
+    def named(self, name: str) -> list[dict]:
+        """The records of the runs of one setting or variant, by its name in the table."""
+        return [r for r in self.records if r["name"] == name]
+
     def table(self) -> list[dict]:
-        """One row per setting: runs, failed runs, solved fraction, and the median and quartiles of the steps and
-        seconds to solve of the runs that solved (None if none did)."""
+        """One row per setting (or variant): runs, failed runs, solved fraction, the median and quartiles of the
+        steps and seconds to solve of the runs that solved (None if none did), and those of the final
+        evaluation's mean return over the runs that finished (what a fixed budget ends with)."""
         import numpy as np
 
         rows = []
@@ -240,8 +297,9 @@ class SweepResult:
             row = {"setting": name, "runs": len(group), "failed": sum(r["status"] == "failed" for r in group),
                    "solved": sum(bool(r["solved"]) for r in group)}
             row["solved_fraction"] = row["solved"] / row["runs"]
-            for key in ("steps_to_solve", "seconds_to_solve"):
-                values = [r[key] for r in group if r["solved"]]
+            for key in ("steps_to_solve", "seconds_to_solve", "final_eval_mean"):
+                values = [r[key] for r in group if (r["solved"] if key != "final_eval_mean" else
+                                                    r["status"] == "ok" and r[key] is not None)]
                 q1, median, q3 = np.quantile(values, [0.25, 0.5, 0.75]) if values else (None, None, None)
                 row.update({f"{key}_median": median, f"{key}_q1": q1, f"{key}_q3": q3})
             rows.append({k: float(v) if isinstance(v, np.floating) else v for k, v in row.items()})
@@ -256,10 +314,12 @@ class SweepResult:
                     f"{row[f'{key}_q3']:.{digits}f})")
 
         lines = ["| setting | runs | solved | failed | steps to solve, median (quartiles) | "
-                 "seconds to solve, median (quartiles) |", "|---|---:|---:|---:|---:|---:|"]
+                 "seconds to solve, median (quartiles) | final evaluation, median (quartiles) |",
+                 "|---|---:|---:|---:|---:|---:|---:|"]
         for row in self.table():
             lines.append(f"| {row['setting']} | {row['runs']} | {row['solved']}/{row['runs']} | {row['failed']} | "
-                         f"{cell(row, 'steps_to_solve', 0)} | {cell(row, 'seconds_to_solve', 1)} |")
+                         f"{cell(row, 'steps_to_solve', 0)} | {cell(row, 'seconds_to_solve', 1)} | "
+                         f"{cell(row, 'final_eval_mean', 1)} |")
         failed = [r for r in self.records if r["status"] == "failed"]
         if failed:
             lines += ["", "Failed runs:", ""]
@@ -304,7 +364,8 @@ class SweepResult:
 
         columns = ["name", "seed", "status", "solved", "steps_to_solve", "episodes_to_solve", "seconds_to_solve",
                    "episodes", "env_steps", "wall_s", "final_eval_mean", "error", "folder"]
-        rows = [{**{f"set_{k}": v for k, v in r["setting"].items()}, **{k: r.get(k) for k in columns}}
+        keys = list(dict.fromkeys(k for r in self.records for k in r["setting"]))  # a variant's own keys too
+        rows = [{**{f"set_{k}": r["setting"].get(k, "") for k in keys}, **{k: r.get(k) for k in columns}}
                 for r in self.records]
         _write_rows(self.out / "runs.csv", rows, columns)
         _write_rows(self.out / "summary.csv", self.table(), ["setting"])
@@ -337,9 +398,15 @@ def _finished(folder: pathlib.Path, record: dict) -> dict | None:
 
 
 def sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None, out="runs/sweep",
-          backend: str = "local", workers: int = 1, address: str | None = None, progress: bool = True) -> SweepResult:
+          backend: str = "local", workers: int = 1, address: str | None = None, progress: bool = True,
+          variants: dict[str, dict] | None = None) -> SweepResult:
     """Train ``algo`` on ``env_id`` for every seed of ``seeds`` and every combination of ``settings``' values
     (config field -> list of values); write one folder per run and the tables into ``out``.
+
+    ``variants`` (name -> change: config field -> one value) makes it an ablation: each variant is run on
+    every seed and at every point of ``settings``' grid, and is a row of the table under its name. A variant's
+    folder is named by its change (``default`` for none), so two variants may not make the same change, and a
+    field is either swept in ``settings`` or changed by variants, not both.
 
     ``backend`` is ``local`` (``workers`` processes; 1: in this process) or ``ray`` (tasks on the Ray cluster
     at ``address``, or on a new Ray instance on this machine). Runs finished by an earlier call are skipped. On
@@ -355,6 +422,20 @@ def sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None
     for key in settings:
         if key not in fields or key in ("env_id", "seed"):
             raise ConfigError(f"{algo} has no setting {key!r} to sweep")
+    if variants is not None and not variants:
+        raise ConfigError("an ablation needs at least one variant (a variant with no change, {}, is the baseline)")
+    variants = {None: {}} if variants is None else {str(name): dict(change) for name, change in variants.items()}
+    seen: dict[tuple, str] = {}
+    for name, change in variants.items():
+        for key in change:
+            if key not in fields or key in ("env_id", "seed"):
+                raise ConfigError(f"variant {name!r}: {algo} has no setting {key!r} to change")
+            if key in settings:
+                raise ConfigError(f"variant {name!r} changes {key}, which the sweep's settings set too; "
+                                  f"give {key} in one place")
+        same = seen.setdefault(tuple(sorted((k, _text(v)) for k, v in change.items())), name)
+        if same != name:
+            raise ConfigError(f"variants {same!r} and {name!r} make the same change")
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ConfigError("a sweep needs at least one seed")
@@ -368,18 +449,26 @@ def sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None
 
     check_env_id(env_id)
     out = prepare_out(out)
-    varied = [k for k, values in settings.items() if len(values) > 1]
+    changed = list(dict.fromkeys(k for change in variants.values() for k in change))
+    varied = changed + [k for k, values in settings.items() if len(values) > 1]
     grid = [dict(zip(settings, values)) for values in itertools.product(*settings.values())]
+    cells = []  # (name in the table, folder, setting), in the table's order
+    for label, change in variants.items():
+        for point in grid:
+            setting = {**point, **change}
+            swept = run_name(point, [k for k in varied if k not in changed])
+            folder = run_name(setting, [k for k in varied if k in setting])
+            name = swept if label is None else label if swept == "default" else f"{label}, {swept}"
+            cells.append((name, folder, setting))
     todo, records = [], {}
-    for index, (setting, seed) in enumerate((s, seed) for s in grid for seed in seeds):
-        name = run_name(setting, varied)
-        folder = f"{name}/seed{seed}"
+    for index, ((name, cell, setting), seed) in enumerate((c, seed) for c in cells for seed in seeds):
+        folder = f"{cell}/seed{seed}"
         done = _finished(out / folder, _identity(algo, env_id, seed, setting))
         if done is not None:
             records[index] = {**done, "name": name, "folder": folder}
         else:
             todo.append((index, name, folder, setting, seed))
-    bar = tqdm(total=len(grid) * len(seeds), initial=len(records), unit="run", desc=f"sweep {algo} {env_id}",
+    bar = tqdm(total=len(cells) * len(seeds), initial=len(records), unit="run", desc=f"sweep {algo} {env_id}",
                disable=not progress, file=sys.stderr)
 
     def finish(index, name, folder, record, files=None):

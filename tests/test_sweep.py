@@ -8,10 +8,12 @@ import json
 
 import pytest
 
+from rlcourse import ppo
 from rlcourse import sweep as sweep_module
 from rlcourse.cli import main
 from rlcourse.errors import ConfigError, TrainingInterrupted
-from rlcourse.sweep import parse_seeds, parse_setting, run_name, sweep
+from rlcourse.reinforce import Config as ReinforceConfig
+from rlcourse.sweep import parse_seeds, parse_setting, parse_variant, run_name, sweep
 
 TINY = {"max_episodes": [3]}  # three episodes a run: the machinery, not the learning
 
@@ -24,6 +26,28 @@ def test_seeds_and_settings_are_parsed_by_hand_worked_cases():
     assert parse_setting("a2c", "normalize_advantages=true,False") == ("normalize_advantages", [True, False])
     assert parse_setting("reinforce", "hidden=16x16,8") == ("hidden", [(16, 16), (8,)])
     assert run_name({"lr": 0.02, "max_episodes": 3}, ["lr"]) == "lr=0.02" and run_name({}, []) == "default"
+    assert parse_variant("ppo", "gsde=false,epochs=10") == ("gsde=False_epochs=10", {"gsde": False, "epochs": 10})
+    assert parse_variant("dqn", " Default ") == ("default", {})
+    assert parse_variant("a2c", "max-grad-norm=none") == ("max_grad_norm=None", {"max_grad_norm": None})
+
+
+def write_evaluations(folder, rows):
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = ["env_steps,wall_s,mean,std,min"] + [f"{s},{s / 100},{mean},0,{low}" for s, mean, low in rows]
+    (folder / "evaluations.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_a_run_is_solved_by_its_learners_own_rule(tmp_path):
+    # Three evaluations, worked by hand against CartPole's 475: the first has a lucky mean (one episode
+    # fell at 20), the second passes neither rule, the third passes both.
+    write_evaluations(tmp_path, [(100, 476.0, 20.0), (200, 470.0, 310.0), (300, 496.0, 480.0)])
+    solve = sweep_module._solve_point
+    assert solve(tmp_path, ppo.Config())["env_steps"] == "100"  # the protocol: the first mean at 475
+    assert solve(tmp_path, ReinforceConfig())["env_steps"] == "300"  # REINFORCE's default: every episode
+    assert solve(tmp_path, ReinforceConfig(solved_on="mean"))["env_steps"] == "100"
+    assert solve(tmp_path, ReinforceConfig(solved_on="mean", solved_after=2)) is None  # 476 then 470
+    write_evaluations(tmp_path, [(100, 470.0, 0.0)])
+    assert solve(tmp_path, ppo.Config()) is None
 
 
 def read_rows(path):
@@ -80,6 +104,61 @@ def test_an_interrupted_sweep_keeps_its_finished_runs_and_skips_them_next_time(t
     assert len(calls) == 9  # another setting is another run, even in the same folders
 
 
+@pytest.mark.slow
+def test_an_ablation_runs_each_variant_on_every_seed_and_tabulates_it(tmp_path, capsys):
+    out = tmp_path / "ablation"
+    assert main(["sweep", "reinforce", "--seeds", "0-1", "--set", "max_episodes=3", "--variant", "default",
+                 "--variant", "max_grad_norm=none", "--variant", "lr=-1,ent_coef=0", "--out", str(out),
+                 "--json", "--no-progress"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    table = {row["setting"]: row for row in summary["table"]}
+    assert list(table) == ["default", "max_grad_norm=None", "lr=-1_ent_coef=0"] and summary["runs"] == 6
+    assert [table[name]["failed"] for name in table] == [0, 0, 2]
+    assert table["default"]["final_eval_mean_median"] is not None and table["lr=-1_ent_coef=0"][
+        "final_eval_mean_median"] is None  # the failed runs finished no evaluation
+    rows = read_rows(out / "runs.csv")
+    assert [(r["name"], r["seed"], r["folder"]) for r in rows[:4]] == [
+        ("default", "0", "default/seed0"), ("default", "1", "default/seed1"),
+        ("max_grad_norm=None", "0", "max_grad_norm=None/seed0"), ("max_grad_norm=None", "1", "max_grad_norm=None/seed1")]
+    assert [r["set_max_grad_norm"] for r in rows] == ["", "", "None", "None", "", ""]  # each run's own change
+    assert all(r["set_max_episodes"] == "3" for r in rows)
+    # The baseline ran the config the variants change, and a variant changed only its own field.
+    default = json.loads((out / "default" / "seed0" / "record.json").read_text())
+    clipped = json.loads((out / "max_grad_norm=None" / "seed0" / "record.json").read_text())
+    assert default["setting"] == {"max_episodes": "3"}
+    assert clipped["setting"] == {"max_episodes": "3", "max_grad_norm": "None"}
+    assert "| max_grad_norm=None | 2 |" in (out / "summary.md").read_text()
+    # In the library: named variants, crossed with a grid, and the same names again skip the finished runs.
+    result = sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [3], "gamma": [0.9, 0.99]}, tmp_path / "lib",
+                   progress=False, variants={"baseline": {}, "unclipped": {"max_grad_norm": None}})
+    assert [(r["name"], r["folder"]) for r in result.records] == [
+        ("baseline, gamma=0.9", "gamma=0.9/seed0"), ("baseline, gamma=0.99", "gamma=0.99/seed0"),
+        ("unclipped, gamma=0.9", "max_grad_norm=None_gamma=0.9/seed0"),
+        ("unclipped, gamma=0.99", "max_grad_norm=None_gamma=0.99/seed0")]
+    assert [r["seed"] for r in result.named("unclipped, gamma=0.9")] == [0]
+
+
+def test_an_ablation_refuses_variants_that_cannot_be_told_apart(tmp_path):
+    with pytest.raises(ConfigError, match="variants 'a' and 'b' make the same change"):
+        sweep("ppo", "CartPole-v1", [0], {}, tmp_path, variants={"a": {"lr": 0.001}, "b": {"lr": 1e-3}})
+    with pytest.raises(ConfigError, match="variant 'a' changes lr, which the sweep's settings set too"):
+        sweep("ppo", "CartPole-v1", [0], {"lr": [0.001]}, tmp_path, variants={"a": {"lr": 0.01}})
+    with pytest.raises(ConfigError, match="variant 'a': ppo has no setting 'alpha'"):
+        sweep("ppo", "CartPole-v1", [0], {}, tmp_path, variants={"a": {"alpha": 1}})
+    with pytest.raises(ConfigError, match="at least one variant"):
+        sweep("ppo", "CartPole-v1", [0], {}, tmp_path, variants={})
+    assert not any(tmp_path.iterdir())  # refused before anything was written
+
+
+@pytest.mark.slow
+def test_dqn_sweeps_like_the_other_learners(tmp_path):
+    result = sweep("dqn", "CartPole-v1", [0], {"total_steps": [256], "learning_starts": [64], "eval_every": [128]},
+                   tmp_path, progress=False)
+    [row] = result.table()
+    assert (row["runs"], row["failed"], row["solved"]) == (1, 0, 0) and row["final_eval_mean_median"] > 0
+    assert len(read_rows(tmp_path / "default" / "seed0" / "evaluations.csv")) == 2
+
+
 @pytest.mark.parametrize("args, message", [
     (["--seeds", "3-1"], "a seed range goes from a seed >= 0 up to a larger one (such as 0-9), got '3-1'"),
     (["--seeds", "zero"], "seeds are whole numbers and ranges such as 0-9 or 0,3,5, got 'zero'"),
@@ -91,6 +170,12 @@ def test_an_interrupted_sweep_keeps_its_finished_runs_and_skips_them_next_time(t
     (["--set", "lr=0.1", "--set", "lr=0.2"], "--set lr is given twice"),
     (["--address", "10.0.0.1:6379"], "address '10.0.0.1:6379' needs the ray backend"),
     (["--env", "NoSuchEnv-v0"], "NoSuchEnv-v0"),
+    (["--variant", "gsde"], "--variant takes key=value[,key=value...] (such as gsde=false) or default, got 'gsde'"),
+    (["--variant", "alpha=1"], "--variant alpha: reinforce has no such setting"),
+    (["--variant", "lr=0.1,lr=0.2"], "--variant 'lr=0.1,lr=0.2' sets lr twice"),
+    (["--variant", "lr=0.1", "--variant", "lr=0.1"], "--variant lr=0.1 is given twice"),
+    (["--variant", "lr=0.1", "--set", "lr=0.2"], "variant 'lr=0.1' changes lr, which the sweep's settings set too"),
+    (["--variant", "seed=3"], "--variant seed: give the env with --env and the seeds with --seeds"),
 ])
 def test_bad_sweep_input_gets_one_line_and_exit_2(args, message, tmp_path, capsys):
     assert main(["sweep", "reinforce", "--out", str(tmp_path / "never"), "--no-progress"] + args) == 2
@@ -102,7 +187,7 @@ def test_bad_sweep_input_gets_one_line_and_exit_2(args, message, tmp_path, capsy
 def test_a_sweep_refuses_bad_arguments_in_the_library_too(tmp_path):
     with pytest.raises(ConfigError, match="no setting 'alpha'"):
         sweep("reinforce", "CartPole-v1", [0], {"alpha": [1]}, tmp_path)
-    with pytest.raises(ConfigError, match="unknown learner 'dqn'"):
-        sweep("dqn", "CartPole-v1", [0], {}, tmp_path)
+    with pytest.raises(ConfigError, match="unknown learner 'alphazero'.*rlcourse train alphazero"):
+        sweep("alphazero", "CartPole-v1", [0], {}, tmp_path)
     with pytest.raises(ConfigError, match="at least one seed"):
         sweep("reinforce", "CartPole-v1", [], {}, tmp_path)
