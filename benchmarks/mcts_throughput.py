@@ -15,6 +15,7 @@ Prints tables and writes them to benchmarks/RESULTS.md.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pathlib
 import statistics
@@ -30,6 +31,7 @@ from _report import machine, markdown_table, write_section  # noqa: E402
 from rlcourse import alphazero  # noqa: E402
 from rlcourse.games import ConnectFour, TicTacToe  # noqa: E402
 from rlcourse.mcts import MCTS, RandomPlayouts  # noqa: E402
+from rlcourse.nets import denormals_flushed  # noqa: E402
 
 
 def sims_per_second(game, evaluator, simulations: int, rule: str, repeats: int = 5) -> float:
@@ -146,7 +148,7 @@ def main() -> None:
 
     selfplay, split, profile = connect_four_self_play()
 
-    # Denormal weights: a trained network's forward pass with and without flushing them (see nets.flush_denormals).
+    # Denormal weights: a trained network's forward pass with and without flushing them (see nets.denormals_flushed).
     denormal = []
     shipped = pathlib.Path(__file__).resolve().parents[1] / "rlcourse" / "agents" / "alphazero-connect4.safetensors"
     if shipped.exists():
@@ -156,7 +158,7 @@ def main() -> None:
         # Trained with flushing on, it has no denormal weights. Give 8 of the 64 channels of every convolution
         # weights of about 1e-39, as weight decay left dead channels in a run without flushing, so that their
         # outputs are denormal too, and measure what that costs.
-        torch.set_flush_denormal(False)  # the searches above turned flushing on, which would zero these weights
+        torch.set_flush_denormal(False)  # the CPU default (the searches above restored it); flushing would zero these
         with torch.no_grad():
             for layer in trained.trunk:
                 if isinstance(layer, torch.nn.Conv2d):
@@ -165,11 +167,11 @@ def main() -> None:
         planes = torch.as_tensor(np.stack([game.canonical(game.initial_state())] * 32))
         with torch.no_grad():
             for flush in (False, True):
-                torch.set_flush_denormal(flush)
-                trained(planes)
-                start = time.perf_counter()
-                for _ in range(50):
+                with denormals_flushed() if flush else contextlib.nullcontext():
                     trained(planes)
+                    start = time.perf_counter()
+                    for _ in range(50):
+                        trained(planes)
                 denormal.append(["flushed to zero" if flush else "kept (the CPU default)",
                                  f"{(time.perf_counter() - start) / 50 * 1000:.1f}"])
 
@@ -217,7 +219,7 @@ than the network, so it overstates the tree's share):
 
 Forward pass of the shipped Connect Four network on a batch of 32 positions, 8 of the 64 channels of each
 convolution given weights of about 1e-39 (denormal, as weight decay left dead channels in a run without
-flushing), in milliseconds, with denormal floats kept or flushed to zero (`rlcourse.nets.flush_denormals`):
+flushing), in milliseconds, with denormal floats kept or flushed to zero (`rlcourse.nets.denormals_flushed`):
 
 {markdown_table(["denormals", "ms per batch"], denormal) if denormal else "(no shipped agent found)"}
 """

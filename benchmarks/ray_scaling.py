@@ -138,8 +138,9 @@ def main() -> None:
     if args.tiny:
         args.repeats, args.sweep_seeds = 1, 2
     torch.set_num_threads(1)
-    # The sweeps first, in a process that has not yet played a game: self-play flushes denormal floats on its thread
-    # (rlcourse.nets.flush_denormals), which would make the in-process runs differ from those in fresh processes.
+    # The sweeps first, in a process that has not yet played a game. Self-play flushes denormal floats on its thread
+    # (rlcourse.nets.denormals_flushed), and an older version left flushing on, which made the in-process runs differ
+    # from those in fresh processes; it now restores the mode, and this order keeps the sweeps safe either way.
     print(f"sweep: PPO on CartPole-v1, {args.sweep_seeds} seeds", flush=True)
     sweep_seconds = time_sweeps(args)
     import ray

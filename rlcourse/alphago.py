@@ -48,7 +48,7 @@ from rlcourse.games import Game, make_game
 from rlcourse.games.base import State
 from rlcourse.losses import reinforce_loss
 from rlcourse.mcts import MCTS, RandomPlayouts
-from rlcourse.nets import PolicyValueNet, flush_denormals
+from rlcourse.nets import PolicyValueNet, denormals_flushed
 
 __all__ = ["Config", "Result", "PolicyGames", "make_net", "move_probabilities", "play_policy_games", "value_targets",
            "train_policy", "train_value", "train", "MixedEstimator", "AlphaGoPlayer", "PolicyPlayer"]
@@ -120,13 +120,17 @@ def _clone(net: PolicyValueNet) -> PolicyValueNet:
 
 @torch.no_grad()
 def move_probabilities(net: PolicyValueNet | None, game: Game, states: list[State]) -> np.ndarray:
-    """:math:`p(a \\mid s)` over legal moves, ``(B, n_actions)``; ``net=None`` is the uniformly random player."""
-    flush_denormals()
+    """:math:`p(a \\mid s)` over legal moves, ``(B, n_actions)``; ``net=None`` is the uniformly random player.
+
+    The forward pass flushes denormal floats to zero and restores the thread's mode after it
+    (:func:`rlcourse.nets.denormals_flushed`).
+    """
     mask = np.stack([game.legal_mask(s) for s in states])
     if net is None:
         return mask / mask.sum(1, keepdims=True)
-    logits, _ = net(torch.as_tensor(np.stack([game.canonical(s) for s in states])))
-    return torch.softmax(logits.masked_fill(~torch.as_tensor(mask), -torch.inf), dim=-1).numpy()
+    with denormals_flushed():
+        logits, _ = net(torch.as_tensor(np.stack([game.canonical(s) for s in states])))
+        return torch.softmax(logits.masked_fill(~torch.as_tensor(mask), -torch.inf), dim=-1).numpy()
 
 
 @dataclass
@@ -235,10 +239,14 @@ class Result:
                 "config": asdict(self.config)}
 
 
+@denormals_flushed()
 def train_policy(config: Config, callback: Callable[[dict], None] | None = None) -> Result:
-    """REINFORCE against a pool of snapshots; returns a :class:`Result` without a value network."""
+    """REINFORCE against a pool of snapshots; returns a :class:`Result` without a value network.
+
+    Denormal floats are flushed to zero for the whole run, and the thread's mode is restored when it returns
+    (:func:`rlcourse.nets.denormals_flushed`).
+    """
     start = time.perf_counter()
-    flush_denormals()
     game = make_game(config.game)
     rng = np.random.default_rng(config.seed)
     policy = make_net(game, config, config.seed)
@@ -276,15 +284,15 @@ def train_policy(config: Config, callback: Callable[[dict], None] | None = None)
     return result
 
 
+@denormals_flushed()
 def train_value(config: Config, policy: PolicyValueNet, rng: np.random.Generator | None = None,
                 per_game: int | None = 1) -> tuple[PolicyValueNet, list[dict]]:
     """Regress :math:`z` on positions from ``config.value_games`` games of ``policy`` against itself.
 
     Returns the value network and its learning curve: every 50 steps, the mean
     squared error on a minibatch of training positions and on the positions of the
-    held-out games (never trained on).
+    held-out games (never trained on). Denormal floats are flushed to zero, as in :func:`train_policy`.
     """
-    flush_denormals()
     game = make_game(config.game)
     rng = rng if rng is not None else np.random.default_rng(config.seed + 1)
     games = play_policy_games(game, policy, [policy] * config.value_games, rng)
@@ -340,6 +348,7 @@ class MixedEstimator:
         self.playouts = RandomPlayouts(game)
 
     @torch.no_grad()
+    @denormals_flushed()  # both networks' forward passes; the thread's mode is restored on return
     def __call__(self, state: State, rng: np.random.Generator) -> tuple[np.ndarray, float]:
         priors = move_probabilities(self.policy_net, self.game, [state])[0]
         if self.prior_temperature != 1.0:

@@ -40,7 +40,7 @@ from rlcourse.errors import ConfigError
 from rlcourse.games import Game, make_game
 from rlcourse.games.base import State
 from rlcourse.mcts import MCTS, terminal_value
-from rlcourse.nets import PolicyValueNet, flush_denormals
+from rlcourse.nets import PolicyValueNet, denormals_flushed
 
 __all__ = ["Config", "PRESETS", "ARENA_SIMULATIONS", "Result", "make_net", "predict", "one_ply_tactics", "search_batch", "play_games", "match_player", "AlphaZeroPlayer",
            "self_play_chunk", "self_play_settings", "chunk_sizes", "train"]
@@ -156,13 +156,14 @@ def make_net(game: Game, config: Config, seed: int | None = None) -> PolicyValue
 def predict(net: PolicyValueNet, game: Game, states: list[State]) -> tuple[np.ndarray, np.ndarray]:
     """Priors over legal moves ``(B, n_actions)`` and values to the mover ``(B,)``, in one forward pass.
 
-    Denormal floats are flushed to zero on this thread (see :func:`rlcourse.nets.flush_denormals`).
+    Denormal floats are flushed to zero during the forward pass, and the thread's mode is restored after it
+    (see :func:`rlcourse.nets.denormals_flushed`).
     """
-    flush_denormals()
     planes = torch.as_tensor(np.stack([game.canonical(s) for s in states]))
-    logits, values = net(planes)
     mask = torch.as_tensor(np.stack([game.legal_mask(s) for s in states]))
-    priors = torch.softmax(logits.masked_fill(~mask, -torch.inf), dim=-1)
+    with denormals_flushed():
+        logits, values = net(planes)
+        priors = torch.softmax(logits.masked_fill(~mask, -torch.inf), dim=-1)
     return priors.numpy(), values.numpy()
 
 
@@ -210,6 +211,7 @@ def one_ply_tactics(game: Game, state: State, win_in_one: bool = True,
     return None, None
 
 
+@denormals_flushed()
 def search_batch(net: PolicyValueNet, game: Game, states: list[State], simulations: int, rng: np.random.Generator,
                  c_puct: float = 1.5, dirichlet_alpha: float | None = None, noise_weight: float = 0.25,
                  win_in_one: bool = False, block_in_one: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -224,6 +226,9 @@ def search_batch(net: PolicyValueNet, game: Game, states: list[State], simulatio
     ``win_in_one`` and ``block_in_one`` turn on :func:`one_ply_tactics` at the root and at
     every leaf: a node gets children only for the moves it allows, and a leaf whose value
     it proves is valued exactly, without the network.
+
+    The searches' arithmetic flushes denormal floats to zero, as :func:`predict` does, and
+    restores the thread's mode on return.
     """
     searches = [MCTS(game, None, simulations, c_puct, "puct", dirichlet_alpha, noise_weight, rng) for _ in states]
     tactics = win_in_one or block_in_one
@@ -496,6 +501,7 @@ def learning_rate(config: Config, iteration: int) -> float:
     return config.lr * (f + (1 - f) * 0.5 * (1 + math.cos(math.pi * iteration / (config.iterations - 1))))
 
 
+@denormals_flushed()
 def train(config: Config, callback: Callable[[Result], None] | None = None,
           initial: PolicyValueNet | None = None, backend=None) -> Result:
     """Run AlphaZero self-play; returns the best network found (the one that passed the last gate).
@@ -503,10 +509,11 @@ def train(config: Config, callback: Callable[[Result], None] | None = None,
     ``initial`` continues from a trained network of the configured size instead of
     random weights (the replay window starts empty). ``backend`` is where the self-play
     games run (:mod:`rlcourse.backends`; default: this machine, ``config.workers``
-    processes); the result does not depend on it.
+    processes); the result does not depend on it. Denormal floats are flushed to zero
+    for the whole run (``callback`` included), and the thread's mode is restored when it
+    returns (:func:`rlcourse.nets.denormals_flushed`).
     """
     start = time.perf_counter()
-    flush_denormals()
     game = make_game(config.game)
     best = make_net(game, config)
     if initial is not None:

@@ -22,7 +22,8 @@ torch.Size([3, 2])
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 import torch
@@ -33,7 +34,7 @@ from rlcourse.validation import check_hidden
 from rlcourse.returns import merge_moments
 
 __all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "gsde_std", "gsde_noise",
-           "QNetwork", "PolicyValueNet", "flush_denormals"]
+           "QNetwork", "PolicyValueNet", "denormals_flushed"]
 
 
 def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.Tanh) -> nn.Sequential:
@@ -433,16 +434,50 @@ class QNetwork(nn.Module):
         return NumpyActor(self.net)
 
 
-def flush_denormals() -> None:
-    """Treat denormal floats (below about 1.2e-38) as zero in this thread's CPU arithmetic.
+#: The smallest positive float32 (about 1.4e-45, a denormal), made from its bits so that no conversion can flush it.
+_TINY = np.array([1], dtype=np.int32).view(np.float32)[0]
+
+
+def _flushing() -> bool:
+    """Whether this thread's CPU arithmetic now flushes denormal floats to zero (torch has no getter for it).
+
+    The mode is a flag of the CPU thread, shared by torch and NumPy, so the product of
+    a denormal and 1 shows it: zero when flushing is on. A NumPy scalar product costs
+    about 0.1 µs, a torch one about 4 µs.
+    """
+    return _TINY * np.float32(1.0) == 0.0
+
+
+@contextmanager
+def denormals_flushed() -> Iterator[None]:
+    """Treat denormal floats (below about 1.2e-38) as zero in this thread's CPU arithmetic, inside a ``with`` block.
 
     Under weight decay, the weights into a ReLU channel that never fires shrink
     towards zero until they are denormal, and x86 CPUs compute with denormals tens
     of times slower: a Connect Four network's forward pass went from 2.6 ms to 67 ms
     after a few iterations of training. Flushing them changes no result that matters
     (they are smaller than any weight that has an effect).
+
+    On leaving the block, the thread's mode is restored to what it was before: a call
+    that flushes inside leaves nothing changed for the code that runs after it (a PPO
+    run later in the same process is bit-identical to one in a fresh process). Blocks
+    nest. On a CPU that cannot flush, the block changes nothing.
+
+    >>> tiny = torch.tensor([1], dtype=torch.int32).view(torch.float32)  # about 1.4e-45, a denormal
+    >>> with denormals_flushed():
+    ...     (tiny * 1.0).item()
+    0.0
+    >>> (tiny * 1.0).item() > 0  # restored: kept, the CPU's default
+    True
     """
+    if _flushing():  # already on (an enclosing block, or the caller's choice): leave it as it is
+        yield
+        return
     torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
 
 
 class PolicyValueNet(nn.Module):

@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from rlcourse.errors import ConfigError
-from rlcourse.nets import CategoricalPolicy
+from rlcourse.nets import CategoricalPolicy, PolicyValueNet, denormals_flushed
 
 
 def test_reference_design():
@@ -71,3 +71,78 @@ def test_numpy_actor_refuses_unknown_layers():
     policy.net = torch.nn.Sequential(torch.nn.Linear(2, 4), torch.nn.Sigmoid(), torch.nn.Linear(4, 2))
     with pytest.raises(TypeError, match="supports Linear, Tanh and ReLU layers, not Sigmoid"):
         policy.numpy_actor()
+
+
+# Denormal flushing: on inside the block, and the thread's previous mode back after it.
+
+TINY = torch.tensor([1], dtype=torch.int32).view(torch.float32)  # the smallest float32, about 1.4e-45 (denormal)
+
+
+def flushing() -> bool:
+    """The mode seen by torch arithmetic (the package probes it with NumPy instead)."""
+    return (TINY * 1.0).item() == 0.0
+
+
+@pytest.fixture
+def mode():
+    """Sets this thread's flush mode for a test and puts back the CPU default (kept) after it."""
+    if not torch.set_flush_denormal(False):
+        pytest.skip("this CPU cannot flush denormals")
+    yield torch.set_flush_denormal
+    torch.set_flush_denormal(False)
+
+
+def test_denormals_are_flushed_inside_the_block_and_kept_after_it(mode):
+    assert TINY.item() > 0 and not flushing()  # the CPU default: 1.4e-45 * 1 is 1.4e-45
+    with denormals_flushed():
+        assert flushing()
+        assert (torch.tensor([1.0e-30]) * 1.0e-10).item() == 0.0  # 1e-40 is denormal: flushed to zero
+    assert not flushing()
+    assert (torch.tensor([1.0e-30]) * 1.0e-10).item() > 0
+
+
+def test_an_inner_block_leaves_the_outer_block_flushing_and_an_error_still_restores(mode):
+    with denormals_flushed():
+        with denormals_flushed():
+            pass
+        assert flushing()
+    assert not flushing()
+    with pytest.raises(ValueError):
+        with denormals_flushed():
+            raise ValueError
+    assert not flushing()
+    mode(True)  # the caller's own choice is kept too
+    with denormals_flushed():
+        pass
+    assert flushing()
+
+
+def tiny_tictactoe_net():
+    from rlcourse.games import TicTacToe
+
+    return TicTacToe(), PolicyValueNet(rows=3, cols=3, n_actions=9, channels=4, blocks=1).eval()
+
+
+@pytest.mark.parametrize("before", [False, True])
+@pytest.mark.parametrize("name", ["alphazero.predict", "alphago.move_probabilities"])
+def test_a_forward_pass_flushes_and_leaves_the_mode_as_it_found_it(mode, before, name):
+    from rlcourse import alphago, alphazero
+
+    forward = {"alphazero.predict": alphazero.predict, "alphago.move_probabilities": alphago.move_probabilities}[name]
+    game, net = tiny_tictactoe_net()
+    seen = []
+    net.register_forward_hook(lambda module, inputs, outputs: seen.append(flushing()))
+    mode(before)
+    forward(net, game, [game.initial_state()])
+    assert seen == [True]
+    assert flushing() == before
+
+
+def test_alphazero_training_flushes_throughout_and_restores_the_mode(mode):
+    from rlcourse import alphazero
+
+    seen = []
+    config = alphazero.Config(seed=0, iterations=2, games_per_iteration=2, simulations=2, train_steps=1, workers=1)
+    alphazero.train(config, callback=lambda result: seen.append(flushing()))
+    assert seen == [True, True]
+    assert not flushing()
