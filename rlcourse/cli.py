@@ -65,6 +65,16 @@ def _finite_float(text: str) -> float:
     return value
 
 
+def _grad_norm(text: str) -> float | None:
+    """A clipping norm, or ``none`` for no clipping (whether the number is positive is the config's to say)."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        return _finite_float(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected a number or none, got {text!r}") from None
+
+
 def _hidden(text: str) -> tuple[int, ...]:
     try:
         return tuple(int(h) for h in text.split(","))
@@ -110,6 +120,10 @@ def _parser() -> argparse.ArgumentParser:
     rf.add_argument("--lr", type=_finite_float, default=ReinforceConfig.lr, help="Adam learning rate (default: %(default)s)")
     rf.add_argument("--hidden", type=_hidden, default=ReinforceConfig.hidden,
                     help="hidden layer sizes, comma-separated (default: %s)" % ",".join(map(str, ReinforceConfig.hidden)))
+    rf.add_argument("--ent-coef", type=_finite_float, default=ReinforceConfig.ent_coef,
+                    help="weight c2 >= 0 of the entropy bonus (default: %(default)s)")
+    rf.add_argument("--max-grad-norm", type=_grad_norm, default=ReinforceConfig.max_grad_norm, metavar="NORM",
+                    help="clip the gradient's norm to NORM > 0, or none for no clipping (default: %(default)s)")
     rf.add_argument("--no-stop", action="store_true", help="keep training after the env is solved")
     rf.add_argument("--out", type=pathlib.Path, default=None,
                     help="output folder (default: runs/reinforce-ENV-seedSEED)")
@@ -128,6 +142,11 @@ def _parser() -> argparse.ArgumentParser:
         ac.add_argument("--lr", type=_finite_float, default=None, help=f"Adam learning rate (default: {default})")
         ac.add_argument("--hidden", type=_hidden, default=None, help="hidden layer sizes (default: 64,64)")
         ac.add_argument("--num-envs", type=_positive_int, default=None, help="envs stepped side by side")
+        ac.add_argument("--ent-coef", type=_finite_float, default=None,
+                        help=f"weight c2 >= 0 of the entropy bonus (default: {default})")
+        # None is a value here (no clipping), so "not given" is the flag's absence from the namespace.
+        ac.add_argument("--max-grad-norm", type=_grad_norm, default=argparse.SUPPRESS, metavar="NORM",
+                        help=f"clip the gradient's global norm to NORM > 0, or none for no clipping (default: {default})")
         if name == "ppo":
             ac.add_argument("--clip-eps", type=_finite_float, default=None, help="clip range epsilon > 0 (default: 0.2)")
             ac.add_argument("--minibatch-size", type=_positive_int, default=None,
@@ -157,6 +176,8 @@ def _parser() -> argparse.ArgumentParser:
                     help="transitions per gradient step, at most the buffer size (default: %(default)s)")
     dq.add_argument("--tau", type=_finite_float, default=DQNConfig.tau,
                     help="target update rate in (0, 1]; 1 is a hard copy (default: %(default)s)")
+    dq.add_argument("--max-grad-norm", type=_grad_norm, default=DQNConfig.max_grad_norm, metavar="NORM",
+                    help="clip the gradient's norm to NORM > 0, or none for no clipping (default: %(default)s)")
     dq.add_argument("--no-double", action="store_true", help="plain DQN targets instead of Double DQN")
     dq.add_argument("--no-stop", action="store_true", help="keep training after the env is solved")
     dq.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/dqn-ENV-seedSEED)")
@@ -276,7 +297,8 @@ def _config(args):
         from rlcourse import reinforce
 
         return reinforce, reinforce.Config(env_id=args.env, seed=args.seed, gamma=args.gamma, lr=args.lr,
-                                           hidden=args.hidden, max_episodes=args.max_episodes,
+                                           hidden=args.hidden, ent_coef=args.ent_coef,
+                                           max_grad_norm=args.max_grad_norm, max_episodes=args.max_episodes,
                                            total_steps=args.total_steps, solved_on=args.solved_on,
                                            solved_after=args.solved_after,
                                            stop_when_solved=not args.no_stop)
@@ -285,14 +307,17 @@ def _config(args):
 
         return dqn, dqn.Config(env_id=args.env, seed=args.seed, total_steps=args.total_steps, gamma=args.gamma,
                                lr=args.lr, hidden=args.hidden, num_envs=args.num_envs, buffer_size=args.buffer_size,
-                               batch_size=args.batch_size, tau=args.tau, double_q=not args.no_double,
+                               batch_size=args.batch_size, tau=args.tau, max_grad_norm=args.max_grad_norm,
+                               double_q=not args.no_double,
                                stop_when_solved=not args.no_stop)
     from rlcourse import a2c, ppo
 
     flags = {"total_steps": args.total_steps, "gamma": args.gamma, "lr": args.lr, "hidden": args.hidden,
-             "num_envs": args.num_envs, "clip_eps": getattr(args, "clip_eps", None),
+             "num_envs": args.num_envs, "ent_coef": args.ent_coef, "clip_eps": getattr(args, "clip_eps", None),
              "minibatch_size": getattr(args, "minibatch_size", None)}
     given = {k: v for k, v in flags.items() if v is not None}
+    if hasattr(args, "max_grad_norm"):  # given, possibly as none
+        given["max_grad_norm"] = args.max_grad_norm
     if args.algo == "ppo":
         return ppo, ppo.Config.for_env(args.env, seed=args.seed, stop_when_solved=not args.no_stop, **given)
     return a2c, a2c.Config(env_id=args.env, seed=args.seed, stop_when_solved=not args.no_stop, **given)

@@ -50,7 +50,7 @@ from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, 
 from rlcourse.nets import QNetwork
 from rlcourse.replay import ReplayBuffer
 from rlcourse.validation import (check_env_spaces, check_gamma, check_hidden, check_learning_rate,
-                                 check_non_negative, check_positive, check_unit_interval, discrete_actions,
+                                 check_max_grad_norm, check_non_negative, check_positive, check_unit_interval, discrete_actions,
                                  flat_observations)
 
 __all__ = ["Config", "Result", "train", "td_target", "double_q_target", "update_target", "dqn_loss"]
@@ -174,6 +174,7 @@ class Config:
         self.gamma = check_gamma(self.gamma)
         self.hidden = check_hidden(self.hidden)
         self.lr = check_learning_rate(self.lr)
+        self.max_grad_norm = check_max_grad_norm(self.max_grad_norm)
         self.tau = check_unit_interval("tau", self.tau)
         if self.tau == 0:
             raise ConfigError("tau must be in (0, 1]: with tau 0 the target network never moves")

@@ -44,8 +44,8 @@ from rlcourse.evaluation import EVAL_SEED_OFFSET, STATISTICS, Evaluator, record_
 from rlcourse.losses import reinforce_loss
 from rlcourse.nets import CategoricalPolicy
 from rlcourse.returns import discounted_returns, normalize
-from rlcourse.validation import (check_env_spaces, check_gamma, check_hidden, check_learning_rate, check_positive,
-                                 check_positive_finite, discrete_actions, flat_observations)
+from rlcourse.validation import (check_coefficient, check_env_spaces, check_gamma, check_hidden, check_learning_rate,
+                                 check_max_grad_norm, check_positive, discrete_actions, flat_observations)
 
 __all__ = ["Config", "Result", "train"]
 
@@ -96,11 +96,8 @@ class Config:
         self.hidden = check_hidden(self.hidden)
         self.lr = check_learning_rate(self.lr)
         check_positive(self, ("max_episodes", "total_steps", "eval_every", "eval_episodes", "solved_after"))
-        if not (isinstance(self.ent_coef, (int, float)) and not isinstance(self.ent_coef, bool)
-                and 0 <= self.ent_coef < float("inf")):
-            raise ConfigError(f"ent_coef must be a finite number >= 0, got {self.ent_coef!r}")
-        if self.max_grad_norm is not None:
-            self.max_grad_norm = check_positive_finite("max_grad_norm", self.max_grad_norm)
+        self.ent_coef = check_coefficient("ent_coef", self.ent_coef)
+        self.max_grad_norm = check_max_grad_norm(self.max_grad_norm)
         if self.solved_on not in STATISTICS:
             raise ConfigError(f"solved_on must be one of {', '.join(map(repr, STATISTICS))}, got {self.solved_on!r}")
         check_env_spaces(self.env_id, "REINFORCE", discrete_only=True)  # fails here, not mid-run

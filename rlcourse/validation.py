@@ -19,7 +19,7 @@ import numpy as np
 from rlcourse.errors import ConfigError, UnknownEnvError, UnsupportedSpaceError
 
 __all__ = ["check_positive", "check_non_negative", "check_unit_interval", "check_learning_rate",
-           "check_positive_finite", "check_gamma", "check_hidden", "check_env_id", "discrete_actions",
+           "check_positive_finite", "check_coefficient", "check_max_grad_norm", "check_gamma", "check_hidden", "check_env_id", "discrete_actions",
            "flat_observations", "action_kind", "check_env_spaces"]
 
 
@@ -67,6 +67,26 @@ def check_positive_finite(name: str, value: float) -> float:
     if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and 0 < value < math.inf):
         raise ConfigError(f"{name} must be a positive, finite number, got {value!r}")
     return float(value)
+
+
+def check_coefficient(name: str, value: float) -> float:
+    """``value`` must be a finite number, 0 or more (a loss term's weight, such as the entropy bonus's)."""
+    if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and 0 <= value < math.inf):
+        raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def check_max_grad_norm(value: float | None) -> float | None:
+    """A gradient-clipping norm must be a positive, finite number, or None for no clipping (a negative one
+    would flip the gradient, and 0 would erase it).
+
+    >>> check_max_grad_norm(None) is None, check_max_grad_norm(1)
+    (True, 1.0)
+    >>> check_max_grad_norm(-0.5)
+    Traceback (most recent call last):
+    rlcourse.errors.ConfigError: max_grad_norm must be a positive, finite number, got -0.5
+    """
+    return None if value is None else check_positive_finite("max_grad_norm", value)
 
 
 def action_kind(space: gym.Space, env_id: str, algo: str) -> dict:

@@ -406,3 +406,42 @@ def test_train_ppo_takes_the_envs_preset_from_one_place_and_flags_override_it():
     assert config == ppo.Config() and not config.gsde
     _, config = _config(_parser().parse_args(["train", "ppo", "--env", "Pendulum-v1", "--lr", "3e-4"]))
     assert config.lr == 3e-4 and config.gsde
+
+
+def test_entropy_and_clipping_flags_reach_the_config():
+    """--ent-coef and --max-grad-norm set the configs' fields (``none`` turns clipping off); without them, each
+    learner keeps its config's defaults (REINFORCE 0.01 and 1.0; A2C and PPO 0.0 and 0.5; DQN clips at 10)."""
+    from rlcourse.cli import _config, _parser
+
+    def config(*args):
+        return _config(_parser().parse_args(["train", *args]))[1]
+
+    given = config("reinforce", "--ent-coef", "0.05", "--max-grad-norm", "2")
+    assert (given.ent_coef, given.max_grad_norm) == (0.05, 2.0)
+    assert config("reinforce", "--max-grad-norm", "None").max_grad_norm is None
+    assert (config("reinforce").ent_coef, config("reinforce").max_grad_norm) == (0.01, 1.0)
+    for algo in ("a2c", "ppo"):
+        given = config(algo, "--ent-coef", "0.01", "--max-grad-norm", "0.25")
+        assert (given.ent_coef, given.max_grad_norm) == (0.01, 0.25)
+        assert config(algo, "--max-grad-norm", "none").max_grad_norm is None
+        assert (config(algo).ent_coef, config(algo).max_grad_norm) == (0.0, 0.5)
+    assert config("dqn", "--max-grad-norm", "3").max_grad_norm == 3.0
+    assert config("dqn", "--max-grad-norm", "none").max_grad_norm is None
+    assert config("dqn").max_grad_norm == 10.0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["reinforce", "--ent-coef", "-0.1"], "ent_coef must be a finite number >= 0, got -0.1"),
+    (["reinforce", "--ent-coef", "x"], "argument --ent-coef: expected a number, got 'x'"),
+    (["reinforce", "--max-grad-norm", "0"], "max_grad_norm must be a positive, finite number, got 0.0"),
+    (["reinforce", "--max-grad-norm", "x"], "argument --max-grad-norm: expected a number or none, got 'x'"),
+    (["a2c", "--ent-coef", "-1"], "ent_coef must be a finite number >= 0, got -1.0"),
+    (["ppo", "--ent-coef", "nan"], "argument --ent-coef: expected a finite number, got 'nan'"),
+    (["ppo", "--max-grad-norm", "-0.5"], "max_grad_norm must be a positive, finite number, got -0.5"),
+    (["dqn", "--max-grad-norm", "inf"], "argument --max-grad-norm: expected a number or none, got 'inf'"),
+    (["dqn", "--max-grad-norm", "-1"], "max_grad_norm must be a positive, finite number, got -1.0"),
+])
+def test_bad_entropy_and_clipping_flags_get_one_line(args, message, tmp_path, capsys):
+    assert main(["train", *args, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rlcourse: error: ") and message in err[0], err

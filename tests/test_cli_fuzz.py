@@ -41,6 +41,7 @@ junk = st.text(st.characters(blacklist_categories=("Cs",)), max_size=6)  # any u
 small_number = st.sampled_from(["0", "1", "2", "3", "-1", "-7", "2.5", "1e3", "0x10", "", " ", "nan", "inf",
                                 "\u00b2", "\u0663", "--1", "3,3"])
 gamma = st.sampled_from(["0", "0.5", "0.99", "1", "1.5", "-0.1", "nan", "x", ""])
+grad_norm = st.sampled_from(["none", "None", "0.5", "2", "0", "-1", "inf", "nan", "x", ""])
 hidden = st.sampled_from(["16", "8,8", "16,0", "0", "-4", "a,b", "", "4,,4", "2.5"])
 env = st.sampled_from(["CartPole-v1", "Acrobot-v1", "Pendulum-v1", "MountainCarContinuous-v0", "CartPol-v1",
                        "ALE/Pong-v5", "FrozenLake-v1", "Blackjack-v1", "", "x"])
@@ -65,11 +66,13 @@ reinforce_flags = [flag("--env", env), flag("--seed", small_number), flag("--max
                    flag("--total-steps", small_number), flag("--solved-after", small_number),
                    flag("--solved-on", st.sampled_from(["min", "mean", "max"])),
                    flag("--gamma", gamma), flag("--lr", small_number), flag("--hidden", hidden),
+                   flag("--ent-coef", small_number), flag("--max-grad-norm", grad_norm),
                    st.just(["--no-stop"]), flag("--out", path), st.just(["--json"])]
 actor_critic_flags = [flag("--env", env), flag("--seed", small_number), flag("--total-steps", small_number),
                       flag("--gamma", gamma), flag("--lr", small_number), flag("--hidden", hidden),
                       flag("--num-envs", small_number), flag("--clip-eps", small_number),
-                      flag("--minibatch-size", small_number), st.just(["--no-stop"]), flag("--out", path),
+                      flag("--minibatch-size", small_number), flag("--ent-coef", small_number),
+                      flag("--max-grad-norm", grad_norm), st.just(["--no-stop"]), flag("--out", path),
                       st.just(["--json"])]
 alphazero_flags = [flag("--game", game), flag("--seed", small_number), flag("--budget", small_number),
                    flag("--simulations", small_number), flag("--workers", st.sampled_from(["1", "0", "x"])),
