@@ -25,9 +25,8 @@ import time
 import torch
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import machine, markdown_table, write_section  # noqa: E402
+from _report import load_c4_agent, machine, markdown_table, write_section  # noqa: E402
 
-from rlcourse.checkpoints import load_policy  # noqa: E402
 from rlcourse.games import ConnectFour  # noqa: E402
 from rlcourse.strength import decisive_positions, held_aside_errors  # noqa: E402
 
@@ -49,7 +48,7 @@ def main() -> None:
     rows = []
     for path in snapshots:
         start = time.perf_counter()
-        net, checkpoint = load_policy(path, env_id="connect4")
+        net, checkpoint, _ = load_c4_agent(path, "c4_learning_curve.py")  # a foreign or broken snapshot: one line
         extra = checkpoint["extra"]
         rows.append({"iteration": extra["iteration"], "games_played": extra["games_played"],
                      "wall_s": round(extra["wall_s"], 1),
