@@ -30,6 +30,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -41,6 +42,9 @@ from rlcourse.games import Game, make_game
 from rlcourse.games.base import State
 from rlcourse.mcts import MCTS, terminal_value
 from rlcourse.nets import PolicyValueNet, denormals_flushed
+
+if TYPE_CHECKING:
+    from rlcourse.backends import Backend
 
 __all__ = ["Config", "PRESETS", "ARENA_SIMULATIONS", "Result", "make_net", "predict", "one_ply_tactics", "search_batch", "play_games", "match_player", "AlphaZeroPlayer",
            "self_play_chunk", "self_play_settings", "chunk_sizes", "train"]
@@ -503,13 +507,13 @@ def learning_rate(config: Config, iteration: int) -> float:
 
 @denormals_flushed()
 def train(config: Config, callback: Callable[[Result], None] | None = None,
-          initial: PolicyValueNet | None = None, backend=None) -> Result:
+          initial: PolicyValueNet | None = None, backend: Backend | None = None) -> Result:
     """Run AlphaZero self-play; returns the best network found (the one that passed the last gate).
 
     ``initial`` continues from a trained network of the configured size instead of
     random weights (the replay window starts empty). ``backend`` is where the self-play
-    games run (:mod:`rlcourse.backends`; default: this machine, ``config.workers``
-    processes); the result does not depend on it. Denormal floats are flushed to zero
+    games run (a :class:`~rlcourse.backends.Backend`, which the caller closes; default: this
+    machine, ``config.workers`` processes, closed on return); the result does not depend on it. Denormal floats are flushed to zero
     for the whole run (``callback`` included), and the thread's mode is restored when it
     returns (:func:`rlcourse.nets.denormals_flushed`).
     """

@@ -2,10 +2,10 @@
 
 An iteration's self-play games are split into fixed *chunks*, each played as one
 batch from its own seed (:func:`rlcourse.alphazero.chunk_sizes`,
-:func:`rlcourse.alphazero.self_play_chunk`). A backend only decides where each
-chunk runs, and hands the chunks' examples back in chunk order, so the same seed
-gives the same games and the same network on every backend and for any number
-of workers.
+:func:`rlcourse.alphazero.self_play_chunk`). A backend (:class:`Backend`) only
+decides where each chunk runs, and hands the chunks' examples back in chunk
+order, so the same seed gives the same games and the same network on every
+backend and for any number of workers.
 
 * :class:`LocalBackend` (``--backend local``, the default): chunks run in the
   calling process (one worker) or in a pool of ``spawn`` processes.
@@ -30,6 +30,7 @@ Ray is imported only when a :class:`RayBackend` is made: the course never needs 
 
 from __future__ import annotations
 
+import abc
 import collections
 import dataclasses
 import os
@@ -37,7 +38,7 @@ import sys
 
 from rlcourse.errors import ConfigError
 
-__all__ = ["BACKENDS", "LocalBackend", "RayBackend", "SelfPlayWorker", "check_backend", "make_backend",
+__all__ = ["BACKENDS", "Backend", "LocalBackend", "RayBackend", "SelfPlayWorker", "check_backend", "make_backend",
            "init_ray", "ScalingProjection"]
 
 #: The names of ``--backend``.
@@ -55,7 +56,48 @@ def _play_chunk(game_name: str, net_kwargs: dict, state_dict: dict, n_games: int
     return self_play_chunk(make_game(game_name), net, n_games, play, seed)
 
 
-class LocalBackend:
+class Backend(abc.ABC):
+    """What a self-play backend is: somewhere to play an iteration's chunks of games, which holds workers until
+    it is closed.
+
+    :func:`rlcourse.alphazero.train` speaks to a backend through these members only, so a new backend
+    subclasses this one and fills in :meth:`self_play` and :meth:`close`:
+
+    * ``name``: the backend's ``--backend`` name (one of :data:`BACKENDS`), and ``workers``, how many chunks
+      it plays side by side; both are written in a run's record.
+    * :meth:`self_play`: every chunk's examples, in the order of the chunks, whichever worker played which.
+    * :meth:`close`: let the workers go (processes, Ray actors, a Ray instance it started); closing twice
+      does no harm.
+
+    A backend is a context manager: ``with make_backend(...) as backend:`` closes it when the block ends,
+    also when the block raises (the exception goes on). Whoever makes a backend closes it:
+    :func:`rlcourse.alphazero.train` and :func:`rlcourse.runs.train_alphazero` close the ones they make,
+    not one passed to them.
+    """
+
+    name: str
+    """The backend's ``--backend`` name."""
+    workers: int
+    """How many chunks are played side by side."""
+
+    @abc.abstractmethod
+    def self_play(self, game_name: str, net, chunks: list[tuple[int, int]], play: dict) -> list[tuple]:
+        """The examples of each chunk ``(n_games, seed)`` of ``chunks``, in order, played by ``net`` (or copies
+        of it) with the search settings ``play`` (:func:`rlcourse.alphazero.self_play_settings`); each
+        chunk's examples are :func:`rlcourse.alphazero.self_play_chunk`'s for the same arguments."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Let the workers go: nothing runs for this backend afterwards."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class LocalBackend(Backend):
     """Self-play on this machine: in the calling process (``workers=1``) or in ``workers`` ``spawn`` processes.
 
     A script that uses more than one worker needs the usual ``if __name__ == "__main__":`` guard.
@@ -87,12 +129,6 @@ class LocalBackend:
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def _import_ray(local: bool = False):
@@ -169,7 +205,7 @@ class SelfPlayWorker:
         return examples, ray.get_runtime_context().get_node_id()
 
 
-class RayBackend:
+class RayBackend(Backend):
     """Self-play on ``workers`` Ray actors (one CPU each), on this machine or on the cluster at ``address``.
 
     Chunks go to whichever actor is free; their examples come back in chunk order. An actor that dies
@@ -242,12 +278,6 @@ class RayBackend:
             self.ray.shutdown()
             self._started = False
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
 
 def check_backend(name: str, address: str | None = None) -> None:
     """Raise :class:`~rlcourse.errors.ConfigError` unless ``name`` is a backend and ``address`` goes with it."""
@@ -257,7 +287,7 @@ def check_backend(name: str, address: str | None = None) -> None:
         raise ConfigError(f"--address {address!r} needs --backend ray (the local backend runs on this machine)")
 
 
-def make_backend(name: str = "local", workers: int = 1, address: str | None = None):
+def make_backend(name: str = "local", workers: int = 1, address: str | None = None) -> Backend:
     """The backend called ``name`` (``local`` or ``ray``) with ``workers`` workers; ``address`` is a Ray
     cluster's (``ray`` only)."""
     check_backend(name, address)

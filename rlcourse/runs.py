@@ -30,8 +30,12 @@ import os
 import pathlib
 import sys
 import tempfile
+from typing import TYPE_CHECKING
 
 from rlcourse.errors import ConfigError, TrainingInterrupted
+
+if TYPE_CHECKING:
+    from rlcourse.backends import Backend
 
 __all__ = ["prepare_out", "train_learner", "train_alphazero", "FINAL_EVAL_RANDOM_PLIES", "FINAL_EVAL_OPPONENT"]
 
@@ -171,7 +175,8 @@ def train_learner(algo: str, config, out, progress: bool = True, command: str | 
 
 
 def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, command: str | None = None,
-                    initial: str | os.PathLike | None = None, backend="local", address: str | None = None) -> dict:
+                    initial: str | os.PathLike | None = None, backend: str | Backend = "local",
+                    address: str | None = None) -> dict:
     """Run AlphaZero with ``config`` into ``out``, then its final evaluation; returns the summary.
 
     After every iteration the network is saved as ``latest.safetensors`` and
@@ -182,7 +187,7 @@ def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, c
     :data:`rlcourse.alphazero.ARENA_SIMULATIONS`. ``initial`` is a checkpoint to continue
     from (same game and network size). ``backend`` is where self-play runs: ``local`` or
     ``ray`` (with ``config.workers`` workers, on the Ray cluster at ``address`` if given), or a
-    backend object of :mod:`rlcourse.backends`, which the caller closes.
+    :class:`~rlcourse.backends.Backend` object, which the caller closes.
     """
     import numpy as np
     import torch

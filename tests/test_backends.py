@@ -1,12 +1,66 @@
-"""The on-paper scaling of an AlphaZero iteration (:class:`rlcourse.backends.ScalingProjection`), against a naive
-schedule of the games on the workers. (The backends themselves are tested in test_alphazero.py and test_ray.py.)"""
+"""The backends' shared contract (:class:`rlcourse.backends.Backend`: a with-block closes a backend), and the on-paper
+scaling of an AlphaZero iteration (:class:`rlcourse.backends.ScalingProjection`) against a naive schedule of the games
+on the workers. (Self-play on the backends is tested in test_alphazero.py and test_ray.py.)"""
 
 import math
 
 import pytest
 
-from rlcourse.backends import ScalingProjection
+from rlcourse import alphazero
+from rlcourse.backends import Backend, LocalBackend, RayBackend, ScalingProjection, make_backend
 from rlcourse.errors import ConfigError
+from rlcourse.games import make_game
+
+
+class CountingBackend(LocalBackend):
+    """A local backend that counts its closes."""
+
+    def __init__(self, workers=1):
+        super().__init__(workers)
+        self.closes = 0
+
+    def close(self):
+        self.closes += 1
+        super().close()
+
+
+def test_both_backends_are_backends_and_the_base_is_abstract():
+    assert issubclass(LocalBackend, Backend) and issubclass(RayBackend, Backend)
+    assert isinstance(make_backend("local"), Backend)
+    with pytest.raises(TypeError, match="abstract"):
+        Backend()
+
+    class Half(Backend):  # self_play without close: not a backend yet
+        def self_play(self, game_name, net, chunks, play):
+            return []
+
+    with pytest.raises(TypeError, match="close"):
+        Half()
+
+
+def test_a_with_block_gives_the_backend_and_closes_it_once():
+    with CountingBackend() as backend:
+        assert isinstance(backend, CountingBackend) and backend.closes == 0
+    assert backend.closes == 1
+
+
+def test_a_with_block_closes_the_backend_when_it_raises_and_the_error_goes_on():
+    with pytest.raises(KeyError, match="inside"):
+        with CountingBackend() as backend:
+            raise KeyError("inside")
+    assert backend.closes == 1
+
+
+@pytest.mark.slow
+def test_a_with_block_shuts_the_local_process_pool_down():
+    config = alphazero.Config(games_per_iteration=2, games_per_chunk=1, simulations=2)
+    net = alphazero.make_net(make_game("tictactoe"), config)
+    with LocalBackend(workers=2) as backend:
+        chunks = backend.self_play("tictactoe", net, [(1, 3), (1, 4)], alphazero.self_play_settings(config))
+        processes = list(backend._pool._processes.values())
+        assert len(chunks) == 2 and processes and all(p.is_alive() for p in processes)
+    assert backend._pool is None and not any(p.is_alive() for p in processes)
+    backend.close()  # closing twice does no harm
 
 
 def naive_iteration_seconds(games, game_seconds, learner_seconds, workers):
