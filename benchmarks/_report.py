@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import os
 import pathlib
@@ -35,10 +36,37 @@ def write_section(name: str, body: str) -> None:
     RESULTS.write_text(text)
 
 
-def load_c4_agent(path, script: str):
-    """``(net, checkpoint, name)`` of the Connect Four agent at ``path``; a missing or foreign file ends the
-    script with one line naming it (``script`` is the script's file name), not a traceback. ``name`` is
-    ``shipped`` for the package's agent, else the file name."""
+def _whole_number(text: str, least: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least {least}, got {text!r}") from None
+    if value < least:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least {least}, got {value}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An argparse ``type`` for a count (games, seeds, simulations): a whole number of at least 1; argparse reports
+    anything else as the script's usage and one ``error:`` line, exit status 2."""
+    return _whole_number(text, 1)
+
+
+def non_negative_int(text: str) -> int:
+    """An argparse ``type`` for a seed: a whole number of at least 0 (NumPy refuses negative seeds)."""
+    return _whole_number(text, 0)
+
+
+#: What a Connect Four script reads from a finished run's ``policy.safetensors``, for the hint of a missing record.
+FINISHED_RUN = "the policy.safetensors of a finished 'rlcourse train alphazero --game connect4' run"
+
+
+def load_c4_agent(path, script: str, needs: tuple[str, ...] = (), what: str = FINISHED_RUN):
+    """``(net, checkpoint, name)`` of the Connect Four agent at ``path``; a missing or foreign file, or one whose
+    record lacks an entry of ``needs`` (keys of the checkpoint's ``extra``, e.g. ``final_eval``, which only a
+    finished run writes), ends the script with one line naming it (``script`` is the script's file name; ``what``
+    says what to pass instead), not a traceback. ``name`` is ``shipped`` for the package's agent, else the file
+    name. Scripts call it for every file before any games are played."""
     from rlcourse.checkpoints import load_policy, shipped_agent
     from rlcourse.errors import CheckpointError
 
@@ -46,6 +74,9 @@ def load_c4_agent(path, script: str):
         net, checkpoint = load_policy(path, env_id="connect4")
     except CheckpointError as err:
         raise SystemExit(f"{script}: {err}") from None
+    missing = [key for key in needs if key not in checkpoint["extra"]]
+    if missing:
+        raise SystemExit(f"{script}: {str(path)!r} has no {missing[0]!r} in its record; pass {what}")
     path = pathlib.Path(path)
     name = "shipped" if path.resolve() == shipped_agent("connect4").resolve() else path.name
     return net, checkpoint, name

@@ -25,7 +25,7 @@ import time
 import torch
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import load_c4_agent, machine, markdown_table, write_section  # noqa: E402
+from _report import load_c4_agent, machine, markdown_table, positive_int, write_section  # noqa: E402
 
 from rlcourse.games import ConnectFour  # noqa: E402
 from rlcourse.strength import decisive_positions, held_aside_errors  # noqa: E402
@@ -37,18 +37,22 @@ CURVE = pathlib.Path(__file__).resolve().parents[1] / "rlcourse" / "agents" / "a
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=pathlib.Path)
-    parser.add_argument("--simulations", type=int, default=64)
+    parser.add_argument("--simulations", type=positive_int, default=64)
     parser.add_argument("--out", type=pathlib.Path, default=CURVE)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    game, positions = ConnectFour(), decisive_positions("train")
     snapshots = sorted((args.run / "iterations").glob("*.safetensors"))
     if not snapshots:
-        sys.exit(f"no snapshots in {args.run / 'iterations'}: pass the folder of a 'rlcourse train alphazero' run")
+        sys.exit(f"c4_learning_curve.py: no snapshots in {args.run / 'iterations'}: pass the folder of a "
+                 "'rlcourse train alphazero' run")
+    # Every snapshot first: a foreign or broken one ends it in one line before any position is judged.
+    loaded = [load_c4_agent(path, "c4_learning_curve.py", needs=("iteration", "games_played", "wall_s"),
+                            what="the folder of a 'rlcourse train alphazero --game connect4' run, whose "
+                                 "iterations/ holds only its snapshots")[:2] for path in snapshots]
+    game, positions = ConnectFour(), decisive_positions("train")
     rows = []
-    for path in snapshots:
+    for net, checkpoint in loaded:
         start = time.perf_counter()
-        net, checkpoint, _ = load_c4_agent(path, "c4_learning_curve.py")  # a foreign or broken snapshot: one line
         extra = checkpoint["extra"]
         rows.append({"iteration": extra["iteration"], "games_played": extra["games_played"],
                      "wall_s": round(extra["wall_s"], 1),

@@ -36,9 +36,11 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     game = ConnectFour()
+    # Every file first, so that a bad one (or one without the run's final evaluation) ends it in one line before
+    # any match is played.
+    agents = [(path, *load_c4_agent(path, "c4_match.py", needs=("final_eval",))) for path in args.agent]
     rows = []
-    for path in args.agent:
-        net, checkpoint, name = load_c4_agent(path, "c4_match.py")
+    for path, net, checkpoint, name in agents:
         config = checkpoint["config"]
         wins = draws = losses = 0
         for seed in args.seeds:

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import machine, markdown_table, write_section  # noqa: E402
+from _report import machine, markdown_table, non_negative_int, positive_int, write_section  # noqa: E402
 
 from rlcourse.games import ConnectFour  # noqa: E402
 from rlcourse.solver import Position, Solver  # noqa: E402
@@ -49,8 +49,8 @@ def timed(method, pos):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--positions", type=int, default=6, help="positions per ply")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--positions", type=positive_int, default=6, help="positions per ply")
+    parser.add_argument("--seed", type=non_negative_int, default=0)
     args = parser.parse_args()
     game = ConnectFour()
     rows = []

@@ -23,7 +23,7 @@ import time
 import torch
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import load_c4_agent, machine, markdown_table, write_section  # noqa: E402
+from _report import load_c4_agent, machine, markdown_table, non_negative_int, positive_int, write_section  # noqa: E402
 
 from rlcourse.arena import make_player  # noqa: E402
 from rlcourse.games import ConnectFour  # noqa: E402
@@ -36,9 +36,9 @@ AGENT = pathlib.Path(__file__).resolve().parents[1] / "rlcourse" / "agents" / "a
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--split", default="test", choices=["train", "test", "all"])
-    parser.add_argument("--limit", type=int, default=None, help="only the first N positions (a quick check)")
-    parser.add_argument("--simulations", type=int, nargs="+", default=[64, 256, 1024])
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--limit", type=positive_int, default=None, help="only the first N positions (a quick check)")
+    parser.add_argument("--simulations", type=positive_int, nargs="+", default=[64, 256, 1024])
+    parser.add_argument("--seed", type=non_negative_int, default=0)
     parser.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
     parser.add_argument("--agent", type=pathlib.Path, default=AGENT,
                         help="judge this checkpoint instead of the shipped one (implies --no-write)")
@@ -46,9 +46,9 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
 
+    net, checkpoint, _ = load_c4_agent(args.agent, "c4_strength.py")  # a bad file: one line, before any work
     game = ConnectFour()
     positions = decisive_positions(args.split)[: args.limit]
-    net, checkpoint, _ = load_c4_agent(args.agent, "c4_strength.py")
     players = [AlphaZeroPlayer.as_trained(net, checkpoint["config"], s, name=f"shipped AlphaZero, {s} simulations")
                for s in args.simulations]  # searched as it was trained
     players += [AlphaZeroPlayer(net, 0, name="shipped network, no search (policy argmax)")]

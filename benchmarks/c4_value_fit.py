@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))  # the shared _report helpers beside this script
-from _report import load_c4_agent, machine, markdown_table, write_section  # noqa: E402
+from _report import load_c4_agent, machine, markdown_table, positive_int, write_section  # noqa: E402
 
 from rlcourse.alphazero import Config, self_play_chunk, self_play_settings  # noqa: E402
 from rlcourse.checkpoints import shipped_agent  # noqa: E402
@@ -57,14 +57,16 @@ def values_on_draws(game, net) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agent", type=pathlib.Path, nargs="+", default=[shipped_agent("connect4")])
-    parser.add_argument("--games", type=int, default=128)
+    parser.add_argument("--games", type=positive_int, default=128)
     parser.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
     args = parser.parse_args()
     torch.set_num_threads(1)
     game = ConnectFour()
+    # Every file first, so that a bad one (or one without the run's training record) ends it in one line before
+    # any game is played.
+    agents = [load_c4_agent(path, "c4_value_fit.py", needs=("iterations",)) for path in args.agent]
     rows = []
-    for path in args.agent:
-        net, checkpoint, name = load_c4_agent(path, "c4_value_fit.py")
+    for net, checkpoint, name in agents:
         config = Config(**checkpoint["config"])
         last = checkpoint["extra"]["iterations"][-1]
         fresh = fresh_losses(game, net, config, args.games)

@@ -36,7 +36,7 @@ import torch
 import torch._dynamo  # noqa: F401  (the first step of any optimizer imports it, seconds: kept out of both learners)
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import machine, markdown_table, write_section  # noqa: E402
+from _report import machine, markdown_table, non_negative_int, positive_int, write_section  # noqa: E402
 
 from rlcourse import dqn  # noqa: E402
 from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold  # noqa: E402
@@ -227,9 +227,9 @@ Median wall time to solve, rlcourse / SB3: **{medians['rlcourse'] / medians['sb3
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--first-seed", type=int, default=0)
-    parser.add_argument("--budget", type=int, default=50_000)
+    parser.add_argument("--seeds", type=positive_int, default=10)
+    parser.add_argument("--first-seed", type=non_negative_int, default=0)
+    parser.add_argument("--budget", type=positive_int, default=50_000)
     parser.add_argument("--no-profile", action="store_true", help="skip the profile of where the time goes")
     parser.add_argument("--profile-only", action="store_true", help="only the profile, no side-by-side runs")
     parser.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")

@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import machine, markdown_table, write_section  # noqa: E402
+from _report import machine, markdown_table, positive_int, write_section  # noqa: E402
 
 import pyspiel  # noqa: E402
 from open_spiel.python.algorithms import mcts as os_mcts  # noqa: E402
@@ -78,8 +78,8 @@ def openspiel_cpp(os_game, simulations: int, seed: int) -> tuple[float, int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--simulations", type=int, default=2000)
-    parser.add_argument("--rounds", type=int, default=11)
+    parser.add_argument("--simulations", type=positive_int, default=2000)
+    parser.add_argument("--rounds", type=positive_int, default=11)
     args = parser.parse_args()
     torch.set_num_threads(1)
     load = os.getloadavg()[0]

@@ -35,7 +35,7 @@ import torch
 os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
 os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"  # Ray's one-machine mode: it listens on 127.0.0.1 only
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import machine, markdown_table, write_section  # noqa: E402
+from _report import machine, markdown_table, positive_int, write_section  # noqa: E402
 
 from rlcourse import alphazero  # noqa: E402
 from rlcourse.backends import LocalBackend, RayBackend, ScalingProjection, init_ray  # noqa: E402
@@ -130,9 +130,9 @@ def time_sweeps(args) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--game", default="connect4", choices=["tictactoe", "connect4"])
-    parser.add_argument("--games", type=int, default=64, help="self-play games per measurement")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--sweep-seeds", type=int, default=10)
+    parser.add_argument("--games", type=positive_int, default=64, help="self-play games per measurement")
+    parser.add_argument("--repeats", type=positive_int, default=3)
+    parser.add_argument("--sweep-seeds", type=positive_int, default=10)
     parser.add_argument("--tiny", action="store_true", help="a quick check at a tiny size; writes nothing")
     args = parser.parse_args()
     if args.tiny:

@@ -37,7 +37,7 @@ import torch
 from torch import nn
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))  # the shared _report helpers beside this script
-from _report import machine, markdown_table, write_section  # noqa: E402
+from _report import machine, markdown_table, non_negative_int, positive_int, write_section  # noqa: E402
 
 from rlcourse import checkpoints, reinforce  # noqa: E402
 from rlcourse.envs import make_env  # noqa: E402
@@ -164,9 +164,9 @@ def per_step_costs(n: int = 5000) -> list[list]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=10, help="how many seeds (default: %(default)s)")
-    parser.add_argument("--first-seed", type=int, default=0, help="the first of them (default: %(default)s)")
-    parser.add_argument("--budget", type=int, default=1000, help="episode budget of both learners")
+    parser.add_argument("--seeds", type=positive_int, default=10, help="how many seeds (default: %(default)s)")
+    parser.add_argument("--first-seed", type=non_negative_int, default=0, help="the first of them (default: %(default)s)")
+    parser.add_argument("--budget", type=positive_int, default=1000, help="episode budget of both learners")
     parser.add_argument("--no-baseline", action="store_true",
                         help="rlcourse alone: no baseline, no timings (for a loaded machine)")
     parser.add_argument("--no-clip", action="store_true",

@@ -23,7 +23,7 @@ import time
 import torch
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import machine, markdown_table, write_section  # noqa: E402
+from _report import machine, markdown_table, non_negative_int, positive_int, write_section  # noqa: E402
 
 from rlcourse import alphazero  # noqa: E402
 from rlcourse.games import TicTacToe  # noqa: E402
@@ -32,9 +32,9 @@ from rlcourse.strength import exhaustive_check  # noqa: E402
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--first-seed", type=int, default=0, help="seeds first-seed, ..., first-seed + seeds - 1")
-    parser.add_argument("--simulations", type=int, default=alphazero.ARENA_SIMULATIONS["tictactoe"])
+    parser.add_argument("--seeds", type=positive_int, default=10)
+    parser.add_argument("--first-seed", type=non_negative_int, default=0, help="seeds first-seed, ..., first-seed + seeds - 1")
+    parser.add_argument("--simulations", type=positive_int, default=alphazero.ARENA_SIMULATIONS["tictactoe"])
     args = parser.parse_args()
     torch.set_num_threads(1)
     game, table = TicTacToe(), {}

@@ -20,7 +20,7 @@ import time
 import torch
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import machine, markdown_table, write_section  # noqa: E402
+from _report import machine, markdown_table, non_negative_int, positive_int, write_section  # noqa: E402
 
 from rlcourse import alphazero  # noqa: E402
 from rlcourse.games import TicTacToe  # noqa: E402
@@ -36,8 +36,8 @@ VARIANTS = {
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--first-seed", type=int, default=100)
+    parser.add_argument("--seeds", type=positive_int, default=5)
+    parser.add_argument("--first-seed", type=non_negative_int, default=100)
     args = parser.parse_args()
     torch.set_num_threads(1)
     game, table = TicTacToe(), {}
