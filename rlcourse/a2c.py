@@ -40,8 +40,9 @@ from dataclasses import dataclass
 import torch
 
 from rlcourse.actor_critic import Result, explained_variance, make_agent
-from rlcourse.validation import (check_coefficient, check_env_spaces, check_gamma, check_hidden, check_learning_rate,
-                                 check_max_grad_norm, check_positive, check_unit_interval)
+from rlcourse.validation import (check_coefficient, check_env_spaces, check_finite, check_gamma, check_hidden,
+                                 check_learning_rate, check_max_grad_norm, check_non_negative, check_positive,
+                                 check_unit_interval)
 from rlcourse.envs import make_vec_env
 from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, solved_threshold
 from rlcourse.losses import reinforce_loss, value_loss
@@ -96,11 +97,14 @@ class Config:
     """Stop at the first evaluation that reaches the env's threshold."""
 
     def __post_init__(self):
+        check_non_negative(self, ("seed",))
         self.gamma = check_gamma(self.gamma)
         self.hidden = check_hidden(self.hidden)
         self.gae_lambda = check_unit_interval("gae_lambda", self.gae_lambda)
         self.lr = check_learning_rate(self.lr)
+        self.vf_coef = check_coefficient("vf_coef", self.vf_coef)
         self.ent_coef = check_coefficient("ent_coef", self.ent_coef)
+        self.log_std_init = check_finite("log_std_init", self.log_std_init)
         self.max_grad_norm = check_max_grad_norm(self.max_grad_norm)
         check_positive(self, ("total_steps", "num_envs", "num_steps", "eval_every", "eval_episodes"))
         check_env_spaces(self.env_id, "A2C", discrete_only=False)

@@ -171,6 +171,7 @@ class Config:
     """Stop at the first evaluation that reaches the env's threshold."""
 
     def __post_init__(self):
+        check_non_negative(self, ("seed",))
         self.gamma = check_gamma(self.gamma)
         self.hidden = check_hidden(self.hidden)
         self.lr = check_learning_rate(self.lr)

@@ -45,7 +45,8 @@ from rlcourse.losses import reinforce_loss
 from rlcourse.nets import CategoricalPolicy
 from rlcourse.returns import discounted_returns, normalize
 from rlcourse.validation import (check_coefficient, check_env_spaces, check_gamma, check_hidden, check_learning_rate,
-                                 check_max_grad_norm, check_positive, discrete_actions, flat_observations)
+                                 check_max_grad_norm, check_non_negative, check_positive, discrete_actions,
+                                 flat_observations)
 
 __all__ = ["Config", "Result", "train"]
 
@@ -92,6 +93,7 @@ class Config:
     """Stop as soon as the run is solved."""
 
     def __post_init__(self):
+        check_non_negative(self, ("seed",))
         self.gamma = check_gamma(self.gamma)
         self.hidden = check_hidden(self.hidden)
         self.lr = check_learning_rate(self.lr)

@@ -19,7 +19,7 @@ import numpy as np
 from rlcourse.errors import ConfigError, UnknownEnvError, UnsupportedSpaceError
 
 __all__ = ["check_positive", "check_non_negative", "check_unit_interval", "check_learning_rate",
-           "check_positive_finite", "check_coefficient", "check_max_grad_norm", "check_gamma", "check_hidden", "check_env_id", "discrete_actions",
+           "check_positive_finite", "check_finite", "check_coefficient", "check_max_grad_norm", "check_gamma", "check_hidden", "check_env_id", "discrete_actions",
            "flat_observations", "action_kind", "check_env_spaces"]
 
 
@@ -69,8 +69,31 @@ def check_positive_finite(name: str, value: float) -> float:
     return float(value)
 
 
+def check_finite(name: str, value: float) -> float:
+    """``value`` must be a finite number, of either sign (a logarithm, such as a policy's initial log standard
+    deviation).
+
+    >>> check_finite("log_std_init", -0.5)
+    -0.5
+    >>> check_finite("log_std_init", float("nan"))
+    Traceback (most recent call last):
+    rlcourse.errors.ConfigError: log_std_init must be a finite number, got nan
+    """
+    if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and math.isfinite(value)):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
 def check_coefficient(name: str, value: float) -> float:
-    """``value`` must be a finite number, 0 or more (a loss term's weight, such as the entropy bonus's)."""
+    """``value`` must be a finite number, 0 or more (a loss term's weight, such as the entropy bonus's or the value
+    loss's).
+
+    >>> check_coefficient("vf_coef", 0.5)
+    0.5
+    >>> check_coefficient("vf_coef", -1)
+    Traceback (most recent call last):
+    rlcourse.errors.ConfigError: vf_coef must be a finite number >= 0, got -1
+    """
     if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and 0 <= value < math.inf):
         raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
     return float(value)

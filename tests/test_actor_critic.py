@@ -1,3 +1,6 @@
+import math
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -168,6 +171,29 @@ def test_bad_input(module, monkeypatch):
     monkeypatch.setattr("rlcourse.envs.make_env", dict_env)
     with pytest.raises(UnsupportedSpaceError, match="flat Box observation space .* has Dict"):
         module.Config(env_id="rlcourse-test/DictObs-v0")
+
+
+@pytest.mark.parametrize("module", [ppo, a2c])
+@pytest.mark.parametrize("kwargs, message", [
+    ({"vf_coef": -0.5}, "vf_coef must be a finite number >= 0, got -0.5"),
+    ({"vf_coef": math.inf}, "vf_coef must be a finite number >= 0, got inf"),
+    ({"vf_coef": math.nan}, "vf_coef must be a finite number >= 0, got nan"),
+    ({"vf_coef": "0.5"}, "vf_coef must be a finite number >= 0, got '0.5'"),
+    ({"log_std_init": math.nan}, "log_std_init must be a finite number, got nan"),
+    ({"log_std_init": -math.inf}, "log_std_init must be a finite number, got -inf"),
+    ({"seed": -1}, "seed must be a whole number, 0 or more, got -1"),
+    ({"seed": 1.5}, "seed must be a whole number, 0 or more, got 1.5"),
+])
+def test_bad_loss_weights_log_std_and_seed(module, kwargs, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        module.Config(**kwargs)
+
+
+@pytest.mark.parametrize("module", [ppo, a2c])
+def test_edge_values_of_the_loss_weights_and_log_std_are_taken(module):
+    config = module.Config(vf_coef=0, log_std_init=-2, seed=0)  # no value loss: allowed, the critic stays as made
+    assert (config.vf_coef, config.log_std_init) == (0.0, -2.0)
+    assert type(config.vf_coef) is float and type(config.log_std_init) is float
 
 
 def test_ppo_specific_bad_input():

@@ -207,6 +207,8 @@ def test_config_checks():
         dqn.Config(env_id="Pendulum-v1")
     with pytest.raises(ConfigError, match="gradient_steps must be a positive whole number"):
         dqn.Config(gradient_steps=0)
+    with pytest.raises(ConfigError, match="seed must be a whole number, 0 or more, got -3"):
+        dqn.Config(seed=-3)
 
 
 def test_the_q_network_acts_by_its_argmax_in_numpy_as_in_torch():
