@@ -166,11 +166,12 @@ def test_page_in_a_real_browser(site, browser, page):
     tab.on("response", lambda response: problems.append(f"HTTP {response.status}: {response.url}")
            if response.status >= 400 else None)
     try:
+        tab.set_default_timeout(120_000)  # room for a slow machine (Playwright's default is 30 s)
         tab.goto(site + page, wait_until="networkidle")
         has_math = tab.evaluate("() => document.querySelectorAll('span.math, div.math').length > 0")
         if has_math:  # MathJax typesets after load: wait for it
             tab.wait_for_function("() => window.MathJax && MathJax.startup && MathJax.startup.promise",
-                                  timeout=20_000)
+                                  timeout=120_000)
             tab.evaluate("() => MathJax.startup.promise")
         found = tab.evaluate(PAGE_CHECK)
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)

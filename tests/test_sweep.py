@@ -191,3 +191,24 @@ def test_a_sweep_refuses_bad_arguments_in_the_library_too(tmp_path):
         sweep("alphazero", "CartPole-v1", [0], {}, tmp_path)
     with pytest.raises(ConfigError, match="at least one seed"):
         sweep("reinforce", "CartPole-v1", [], {}, tmp_path)
+
+
+@pytest.mark.slow
+def test_an_ablation_in_two_processes_gives_the_runs_of_one_process(tmp_path):
+    """The chapters run their sweeps with ``workers=2``: each run is seeded by its own seed, so the processes
+    that share the work change nothing, byte for byte."""
+    kwargs = dict(settings={"max_episodes": [12]}, progress=False,
+                  variants={"default": {}, "no clipping": {"max_grad_norm": None}, "broken": {"lr": -1.0}})
+    one = sweep("reinforce", "CartPole-v1", [0, 1], out=tmp_path / "one", **kwargs)
+    two = sweep("reinforce", "CartPole-v1", [0, 1], out=tmp_path / "two", workers=2, **kwargs)
+    same = ("name", "seed", "status", "solved", "episodes", "env_steps", "final_eval_mean", "error")
+    assert [[r.get(k) for k in same] for r in two.records] == [[r.get(k) for k in same] for r in one.records]
+    assert [r["status"] for r in two.records] == ["ok"] * 4 + ["failed"] * 2
+    for r in one.runs():
+        if r["status"] == "ok":
+            assert (tmp_path / "two" / r["folder"] / "learning_curve.csv").read_bytes() == (
+                tmp_path / "one" / r["folder"] / "learning_curve.csv").read_bytes()
+            evaluations = [read_rows(tmp_path / side / r["folder"] / "evaluations.csv") for side in ("one", "two")]
+            for row in evaluations[0] + evaluations[1]:
+                del row["wall_s"]  # the clock's, not the run's
+            assert evaluations[0] == evaluations[1]
