@@ -83,10 +83,20 @@ arena_flags = [flag("--game", game), flag("--games", small_number), flag("--rand
                st.just(["--json"])]
 evaluate_flags = [flag("--episodes", small_number), flag("--env", env), flag("--seed", small_number),
                   st.just(["--json"])]
+setting = st.sampled_from(["lr=0.01", "lr=0.01,0.02", "lr=x", "gamma=0.5,1.5", "hidden=8x8,4", "hidden=8,8",
+                           "alpha=1", "seed=1", "env_id=x", "max_grad_norm=none", "ent_coef=-1", "normalize_returns=maybe",
+                           "solved_on=max", "", "=", "lr=", "lr=,", "default", "Default", "lr=0.1,gamma=0.9",
+                           "lr=0.1,lr=0.2", "max-grad-norm=2"])
+sweep_flags = [flag("--env", env), flag("--seeds", st.sampled_from(["0", "0-1", "1,0", "3-1", "x", "", "-1"])),
+               flag("--set", setting), flag("--set", setting), flag("--variant", setting), flag("--variant", setting),
+               flag("--workers", st.sampled_from(["0", "x", "1"])), flag("--address", st.just("10.0.0.1:6379")),
+               flag("--out", path), st.just(["--json"])]
 BUDGET = {"reinforce": ["--max-episodes", "2", "--no-progress"],
           "a2c": ["--total-steps", "40", "--no-progress"], "ppo": ["--total-steps", "40", "--no-progress"],
           "alphazero": ["--budget", "1", "--simulations", "2", "--workers", "1", "--eval-games", "2",
                         "--no-progress"]}
+SWEEP_BUDGET = {"reinforce": "max_episodes=2", "a2c": "total_steps=40", "ppo": "total_steps=40",
+                "dqn": "total_steps=40"}  # one seed, one process, this machine; the work bounded by --set
 
 commands = st.one_of(
     st.tuples(st.just(["train", "reinforce"]), mixed(reinforce_flags)).map(lambda t: t[0] + t[1] + BUDGET["reinforce"]),
@@ -94,6 +104,9 @@ commands = st.one_of(
       for algo in ("a2c", "ppo")],
     st.tuples(st.just(["train", "alphazero"]), mixed(alphazero_flags)).map(lambda t: t[0] + t[1] + BUDGET["alphazero"]),
     st.tuples(st.just(["arena"]), st.lists(player, max_size=3), mixed(arena_flags)).map(lambda t: t[0] + t[1] + t[2]),
+    st.tuples(st.sampled_from(sorted(SWEEP_BUDGET)), mixed(sweep_flags)).map(
+        lambda t: ["sweep", t[0], *t[1], "--seeds", "0", "--workers", "1", "--backend", "local",
+                   "--set", SWEEP_BUDGET[t[0]], "--no-progress"]),
     st.tuples(st.just(["evaluate"]), st.lists(path, max_size=2), mixed(evaluate_flags)).map(lambda t: t[0] + t[1] + t[2]),
     st.tuples(st.just(["play"]), st.lists(game, max_size=2),
               mixed([flag("--opponent", player), st.just(["--second"]), flag("--simulations", small_number),
