@@ -46,12 +46,14 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
 
-    net, checkpoint, _ = load_c4_agent(args.agent, "c4_strength.py")  # a bad file: one line, before any work
+    net, checkpoint, name = load_c4_agent(args.agent, "c4_strength.py")  # a bad file: one line, before any work
+    label, net_label = ("shipped AlphaZero", "shipped network") if name == "shipped" else (
+        f"AlphaZero {name}", f"network {name}")
     game = ConnectFour()
     positions = decisive_positions(args.split)[: args.limit]
-    players = [AlphaZeroPlayer.as_trained(net, checkpoint["config"], s, name=f"shipped AlphaZero, {s} simulations")
+    players = [AlphaZeroPlayer.as_trained(net, checkpoint["config"], s, name=f"{label}, {s} simulations")
                for s in args.simulations]  # searched as it was trained
-    players += [AlphaZeroPlayer(net, 0, name="shipped network, no search (policy argmax)")]
+    players += [AlphaZeroPlayer(net, 0, name=f"{net_label}, no search (policy argmax)")]
     if not args.agent_only:
         players += [make_player(spec, game) for spec in ("alphabeta:4", "mcts:1000", "random")]
 

@@ -134,8 +134,10 @@ class Config:
         self.ent_coef = check_coefficient("ent_coef", self.ent_coef)
         self.log_std_init = check_finite("log_std_init", self.log_std_init)
         self.max_grad_norm = check_max_grad_norm(self.max_grad_norm)
-        if not self.clip_eps > 0:
-            raise ConfigError(f"the clip epsilon must be positive, got {self.clip_eps}")
+        if not (isinstance(self.clip_eps, (int, float, np.floating)) and not isinstance(self.clip_eps, bool)
+                and 0 < self.clip_eps < math.inf):
+            raise ConfigError(f"the clip epsilon must be positive and finite, got {self.clip_eps!r}")
+        self.clip_eps = float(self.clip_eps)
         check_positive(self, ("total_steps", "num_envs", "num_steps", "epochs", "minibatch_size", "eval_every",
                               "eval_episodes", "sde_sample_freq"))
         if self.minibatch_size > self.num_envs * self.num_steps:
