@@ -513,9 +513,9 @@ def train(config: Config, callback: Callable[[Result], None] | None = None,
     ``initial`` continues from a trained network of the configured size instead of
     random weights (the replay window starts empty). ``backend`` is where the self-play
     games run (a :class:`~rlcourse.backends.Backend`, which the caller closes; default: this
-    machine, ``config.workers`` processes, closed on return); the result does not depend on it. Denormal floats are flushed to zero
-    for the whole run (``callback`` included), and the thread's mode is restored when it
-    returns (:func:`rlcourse.nets.denormals_flushed`).
+    machine, ``config.workers`` processes, closed on return); the result does not depend on
+    it. Denormal floats are flushed to zero for the whole run (``callback`` included), and
+    the thread's mode is restored when it returns (:func:`rlcourse.nets.denormals_flushed`).
     """
     start = time.perf_counter()
     game = make_game(config.game)

@@ -73,7 +73,7 @@ def _grad_norm(text: str) -> float | None:
     try:
         return _finite_float(text)
     except argparse.ArgumentTypeError:
-        raise argparse.ArgumentTypeError(f"expected a number or none, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a finite number or none, got {text!r}") from None
 
 
 def _hidden(text: str) -> tuple[int, ...]:
@@ -147,7 +147,8 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"weight c2 >= 0 of the entropy bonus (default: {default})")
         # None is a value here (no clipping), so "not given" is the flag's absence from the namespace.
         ac.add_argument("--max-grad-norm", type=_grad_norm, default=argparse.SUPPRESS, metavar="NORM",
-                        help=f"clip the gradient's global norm to NORM > 0, or none for no clipping (default: {default})")
+                        help=f"clip the gradient's global norm to NORM > 0, or none for no clipping "
+                             f"(default: {default})")
         if name == "ppo":
             ac.add_argument("--clip-eps", type=_finite_float, default=None, help="clip range epsilon > 0 (default: 0.2)")
             ac.add_argument("--minibatch-size", type=_positive_int, default=None,

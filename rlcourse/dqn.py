@@ -50,8 +50,8 @@ from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, 
 from rlcourse.nets import QNetwork
 from rlcourse.replay import ReplayBuffer
 from rlcourse.validation import (check_env_spaces, check_gamma, check_hidden, check_learning_rate,
-                                 check_max_grad_norm, check_non_negative, check_positive, check_unit_interval, discrete_actions,
-                                 flat_observations)
+                                 check_max_grad_norm, check_non_negative, check_positive, check_unit_interval,
+                                 discrete_actions, flat_observations)
 
 __all__ = ["Config", "Result", "train", "td_target", "double_q_target", "update_target", "dqn_loss"]
 

@@ -99,11 +99,23 @@ def _fields(algo: str) -> dict:
     return {f.name: f.default for f in dataclasses.fields(config_class)}
 
 
-def _value(key: str, text: str, default):
-    """``text`` as a value of the config field ``key``, whose default is ``default``."""
+def _optional(algo: str, key: str) -> bool:
+    """Whether the config field ``key`` of ``algo`` may be None (its annotation says ``... | None``)."""
+    import importlib
+
+    config_class = importlib.import_module(f"rlcourse.{algo}").Config
+    field = next(f for f in dataclasses.fields(config_class) if f.name == key)
+    return "None" in str(field.type)
+
+
+def _value(key: str, text: str, default, optional: bool = False, flag: str = "--set"):
+    """``text`` as a value of the config field ``key``, whose default is ``default`` (``none`` only if the field
+    is ``optional``); a bad value is one line that names ``flag``."""
     text = text.strip()
     if text.lower() == "none":
-        return None
+        if optional or default is None:
+            return None
+        raise ConfigError(f"{flag} {key}: none is not a value of this setting")
     try:
         if isinstance(default, bool):
             if text.lower() not in ("true", "false"):
@@ -119,7 +131,7 @@ def _value(key: str, text: str, default):
     except ValueError:
         kind = ("true or false" if isinstance(default, bool) else "a whole number" if isinstance(default, int)
                 else "sizes joined by x, such as 64x64" if isinstance(default, tuple) else "a number")
-        raise ConfigError(f"--set {key}: expected {kind}, got {text!r}") from None
+        raise ConfigError(f"{flag} {key}: expected {kind}, got {text!r}") from None
 
 
 def parse_setting(algo: str, text: str) -> tuple[str, list]:
@@ -135,7 +147,12 @@ def parse_setting(algo: str, text: str) -> tuple[str, list]:
     if not eq or not key.strip() or not values.strip():
         raise ConfigError(f"--set takes key=value1,value2,... (such as lr=0.001,0.005), got {text!r}")
     key = _check_key(algo, fields, key, "--set")
-    return key, [_value(key, v, fields[key]) for v in values.split(",")]
+    parsed = [_value(key, v, fields[key], _optional(algo, key)) for v in values.split(",")]
+    texts = [_text(v) for v in parsed]
+    if len(set(texts)) < len(texts):
+        twice = next(t for t in texts if texts.count(t) > 1)
+        raise ConfigError(f"--set {key} lists {twice} twice; give each value once")
+    return key, parsed
 
 
 def _check_key(algo: str, fields: dict, key: str, flag: str) -> str:
@@ -172,7 +189,7 @@ def parse_variant(algo: str, text: str) -> tuple[str, dict]:
         key = _check_key(algo, fields, key, "--variant")
         if key in change:
             raise ConfigError(f"--variant {text!r} sets {key} twice")
-        change[key] = _value(key, value, fields[key])
+        change[key] = _value(key, value, fields[key], _optional(algo, key), "--variant")
     return run_name(change, list(change)), change
 
 
@@ -187,8 +204,11 @@ def make_config(algo: str, env_id: str, seed: int, setting: dict):
 
 
 def _text(value) -> str:
+    """A setting's value as the text of folder names and records: short where that is exact (``0.001``,
+    ``16384``), every digit where it is not (two different values never read the same)."""
     if isinstance(value, float):
-        return f"{value:g}"
+        short = f"{value:g}"
+        return short if float(short) == value else repr(value)
     if isinstance(value, tuple):
         return "x".join(map(str, value))
     return str(value)
@@ -219,11 +239,21 @@ def _solve_point(folder: pathlib.Path, config) -> dict | None:
     consecutive, statistic = getattr(config, "solved_after", 1), getattr(config, "solved_on", "mean")
     with open(folder / "evaluations.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    numbers = [{k: float(row[k]) for k in ("mean", "min")} for row in rows]
+    numbers = [{statistic: float(row[statistic])} for row in rows]
     for k, row in enumerate(rows):
         if solved_by(numbers[:k + 1], threshold, consecutive, statistic):
             return row
     return None
+
+
+def _solved_fields(folder: pathlib.Path, config) -> dict:
+    """A finished run's ``solved``, ``steps_to_solve``, ``episodes_to_solve`` (REINFORCE) and ``seconds_to_solve``,
+    from its ``evaluations.csv`` by its learner's rule."""
+    point = _solve_point(folder, config)
+    return {"solved": point is not None,
+            "steps_to_solve": None if point is None else int(point["env_steps"]),
+            "episodes_to_solve": int(point["episode"]) if point and point.get("episode") else None,
+            "seconds_to_solve": None if point is None else float(point["wall_s"])}
 
 
 def _identity(algo: str, env_id: str, seed: int, setting: dict) -> dict:
@@ -247,15 +277,12 @@ def _run(algo: str, env_id: str, seed: int, setting: dict, folder: str) -> dict:
     try:
         config = make_config(algo, env_id, seed, setting)
         summary = train_learner(algo, config, folder, progress=False)
+        solved = _solved_fields(folder, config)
     except (KeyboardInterrupt, TrainingInterrupted):
         raise
     except Exception as err:  # a failed run is a result: recorded, shown in the table, retried next time
         return _failed(algo, env_id, (seed, setting), err)
-    point = _solve_point(folder, config)
-    return {**record, "status": "ok", "solved": point is not None,
-            "steps_to_solve": None if point is None else int(point["env_steps"]),
-            "episodes_to_solve": int(point["episode"]) if point and point.get("episode") else None,  # REINFORCE
-            "seconds_to_solve": None if point is None else float(point["wall_s"]),
+    return {**record, "status": "ok", **solved,
             "episodes": summary["episodes"], "env_steps": summary["env_steps"], "wall_s": summary["wall_s"],
             "final_eval_mean": summary["final_eval_mean"], "error": None}
 
@@ -276,6 +303,8 @@ class SweepResult:
     out: pathlib.Path
     records: list[dict]
     varied: list[str]
+    defaults: dict[str, str] = dataclasses.field(default_factory=dict)
+    """The values, as text, of the fields that some variants change, in the runs that leave them alone."""
 
     def runs(self, **setting) -> list[dict]:
         """The records of the runs whose setting has these values (all runs without arguments)."""
@@ -288,7 +317,8 @@ class SweepResult:
     def table(self) -> list[dict]:
         """One row per setting (or variant): runs, failed runs, solved fraction, the median and quartiles of the
         steps and seconds to solve of the runs that solved (None if none did), and those of the final
-        evaluation's mean return over the runs that finished (what a fixed budget ends with)."""
+        evaluation's mean return over the runs that finished (the solving one for a run that stopped there; with
+        ``stop_when_solved=False``, the return after the whole budget)."""
         import numpy as np
 
         rows = []
@@ -365,8 +395,8 @@ class SweepResult:
         columns = ["name", "seed", "status", "solved", "steps_to_solve", "episodes_to_solve", "seconds_to_solve",
                    "episodes", "env_steps", "wall_s", "final_eval_mean", "error", "folder"]
         keys = list(dict.fromkeys(k for r in self.records for k in r["setting"]))  # a variant's own keys too
-        rows = [{**{f"set_{k}": r["setting"].get(k, "") for k in keys}, **{k: r.get(k) for k in columns}}
-                for r in self.records]
+        rows = [{**{f"set_{k}": r["setting"].get(k, self.defaults.get(k, "")) for k in keys},
+                 **{k: r.get(k) for k in columns}} for r in self.records]
         _write_rows(self.out / "runs.csv", rows, columns)
         _write_rows(self.out / "summary.csv", self.table(), ["setting"])
         _write_text(self.out / "summary.md", self.markdown())
@@ -448,26 +478,36 @@ def sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None
     from rlcourse.validation import check_env_id
 
     check_env_id(env_id)
-    out = prepare_out(out)
+    baseline = make_config(algo, env_id, seeds[0], {})  # an env this learner cannot use fails here, in one line
     changed = list(dict.fromkeys(k for change in variants.values() for k in change))
-    varied = changed + [k for k, values in settings.items() if len(values) > 1]
+    swept = [k for k, values in settings.items() if len(values) > 1]
     grid = [dict(zip(settings, values)) for values in itertools.product(*settings.values())]
     cells = []  # (name in the table, folder, setting), in the table's order
     for label, change in variants.items():
         for point in grid:
-            setting = {**point, **change}
-            swept = run_name(point, [k for k in varied if k not in changed])
-            folder = run_name(setting, [k for k in varied if k in setting])
-            name = swept if label is None else label if swept == "default" else f"{label}, {swept}"
-            cells.append((name, folder, setting))
+            point_name = run_name(point, swept)
+            folder = "_".join(part for part in (run_name(change, list(change)) if change else "",
+                                                point_name if swept else "") if part) or "default"
+            name = point_name if label is None else label if not swept else f"{label}, {point_name}"
+            cells.append((name, folder, {**point, **change}))
+    folders = [folder for _, folder, _ in cells]
+    if len(set(folders)) < len(folders):
+        twice = next(f for f in folders if folders.count(f) > 1)
+        raise ConfigError(f"two settings of the sweep are the same, {twice}: give each value once")
+    out = prepare_out(out)
     todo, records = [], {}
     for index, ((name, cell, setting), seed) in enumerate((c, seed) for c in cells for seed in seeds):
         folder = f"{cell}/seed{seed}"
         done = _finished(out / folder, _identity(algo, env_id, seed, setting))
-        if done is not None:
-            records[index] = {**done, "name": name, "folder": folder}
+        try:  # a finished run is judged again by today's rule, from its evaluations
+            solved = None if done is None else _solved_fields(out / folder, make_config(algo, env_id, seed, setting))
+        except (OSError, KeyError, ValueError, ConfigError):  # its files are gone or damaged: run it again
+            solved = None
+        if solved is not None:
+            records[index] = {**done, **solved, "name": name, "folder": folder}
         else:
             todo.append((index, name, folder, setting, seed))
+    varied = changed + swept
     bar = tqdm(total=len(cells) * len(seeds), initial=len(records), unit="run", desc=f"sweep {algo} {env_id}",
                disable=not progress, file=sys.stderr)
 
@@ -480,8 +520,10 @@ def sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None
         bar.update(1)
         bar.set_postfix(solved=sum(bool(r["solved"]) for r in records.values()), refresh=False)
 
+    defaults = {k: _text(getattr(baseline, k)) for k in changed}  # what the runs that leave a key alone use
+
     def result() -> SweepResult:
-        return SweepResult(out, [records[i] for i in sorted(records)], varied)
+        return SweepResult(out, [records[i] for i in sorted(records)], varied, defaults)
 
     try:
         if backend == "ray":

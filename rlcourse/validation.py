@@ -19,7 +19,8 @@ import numpy as np
 from rlcourse.errors import ConfigError, UnknownEnvError, UnsupportedSpaceError
 
 __all__ = ["check_positive", "check_non_negative", "check_unit_interval", "check_learning_rate",
-           "check_positive_finite", "check_finite", "check_coefficient", "check_max_grad_norm", "check_gamma", "check_hidden", "check_env_id", "discrete_actions",
+           "check_positive_finite", "check_finite", "check_coefficient", "check_max_grad_norm", "check_gamma",
+           "check_hidden", "check_env_id", "discrete_actions",
            "flat_observations", "action_kind", "check_env_spaces"]
 
 
@@ -79,7 +80,8 @@ def check_finite(name: str, value: float) -> float:
     Traceback (most recent call last):
     rlcourse.errors.ConfigError: log_std_init must be a finite number, got nan
     """
-    if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and math.isfinite(value)):
+    if not (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+            and math.isfinite(value)):
         raise ConfigError(f"{name} must be a finite number, got {value!r}")
     return float(value)
 
@@ -94,7 +96,8 @@ def check_coefficient(name: str, value: float) -> float:
     Traceback (most recent call last):
     rlcourse.errors.ConfigError: vf_coef must be a finite number >= 0, got -1
     """
-    if not (isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and 0 <= value < math.inf):
+    if not (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+            and 0 <= value < math.inf):
         raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
     return float(value)
 

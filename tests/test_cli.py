@@ -434,11 +434,11 @@ def test_entropy_and_clipping_flags_reach_the_config():
     (["reinforce", "--ent-coef", "-0.1"], "ent_coef must be a finite number >= 0, got -0.1"),
     (["reinforce", "--ent-coef", "x"], "argument --ent-coef: expected a number, got 'x'"),
     (["reinforce", "--max-grad-norm", "0"], "max_grad_norm must be a positive, finite number, got 0.0"),
-    (["reinforce", "--max-grad-norm", "x"], "argument --max-grad-norm: expected a number or none, got 'x'"),
+    (["reinforce", "--max-grad-norm", "x"], "argument --max-grad-norm: expected a finite number or none, got 'x'"),
     (["a2c", "--ent-coef", "-1"], "ent_coef must be a finite number >= 0, got -1.0"),
     (["ppo", "--ent-coef", "nan"], "argument --ent-coef: expected a finite number, got 'nan'"),
     (["ppo", "--max-grad-norm", "-0.5"], "max_grad_norm must be a positive, finite number, got -0.5"),
-    (["dqn", "--max-grad-norm", "inf"], "argument --max-grad-norm: expected a number or none, got 'inf'"),
+    (["dqn", "--max-grad-norm", "inf"], "argument --max-grad-norm: expected a finite number or none, got 'inf'"),
     (["dqn", "--max-grad-norm", "-1"], "max_grad_norm must be a positive, finite number, got -1.0"),
 ])
 def test_bad_entropy_and_clipping_flags_get_one_line(args, message, tmp_path, capsys):

@@ -131,12 +131,17 @@ def test_a_killed_worker_is_replaced_and_its_games_replayed(ray_local, reference
 def test_a_sweep_on_ray_gives_the_runs_of_the_local_sweep(ray_local, tmp_path):
     from rlcourse.sweep import sweep
 
-    settings = {"lr": [0.01, -1.0], "max_episodes": [12]}  # one setting fails
-    local = sweep("reinforce", "CartPole-v1", [0, 1], settings, tmp_path / "local", progress=False)
-    on_ray = sweep("reinforce", "CartPole-v1", [0, 1], settings, tmp_path / "ray", backend="ray", progress=False)
-    same = ("name", "seed", "status", "solved", "episodes", "env_steps", "final_eval_mean", "error")
+    settings = {"max_episodes": [12]}
+    variants = {"default": {}, "broken": {"lr": -1.0}}  # an ablation whose second variant fails
+    local = sweep("reinforce", "CartPole-v1", [0, 1], settings, tmp_path / "local", progress=False, variants=variants)
+    on_ray = sweep("reinforce", "CartPole-v1", [0, 1], settings, tmp_path / "ray", backend="ray", progress=False,
+                   variants=variants)
+    same = ("name", "folder", "seed", "status", "solved", "episodes", "env_steps", "final_eval_mean", "error")
     assert [[r.get(k) for k in same] for r in on_ray.records] == [[r.get(k) for k in same] for r in local.records]
-    for r in on_ray.runs(lr=0.01):  # the files came back from the workers, byte for byte
+    assert [(r["name"], r["folder"], r["status"]) for r in on_ray.records] == [
+        ("default", "default/seed0", "ok"), ("default", "default/seed1", "ok"),
+        ("broken", "lr=-1/seed0", "failed"), ("broken", "lr=-1/seed1", "failed")]
+    for r in on_ray.named("default"):  # the files came back from the workers, byte for byte
         for name in ("learning_curve.csv", "evaluations.csv", "policy.safetensors"):
             assert (tmp_path / "ray" / r["folder"] / name).is_file()
         assert (tmp_path / "ray" / r["folder"] / "learning_curve.csv").read_bytes() == (

@@ -48,6 +48,8 @@ def test_a_run_is_solved_by_its_learners_own_rule(tmp_path):
     assert solve(tmp_path, ReinforceConfig(solved_on="mean", solved_after=2)) is None  # 476 then 470
     write_evaluations(tmp_path, [(100, 470.0, 0.0)])
     assert solve(tmp_path, ppo.Config()) is None
+    (tmp_path / "evaluations.csv").write_text("env_steps,mean\n")  # a run that never evaluated
+    assert solve(tmp_path, ppo.Config()) is None and solve(tmp_path, ReinforceConfig()) is None
 
 
 def read_rows(path):
@@ -120,13 +122,14 @@ def test_an_ablation_runs_each_variant_on_every_seed_and_tabulates_it(tmp_path, 
     assert [(r["name"], r["seed"], r["folder"]) for r in rows[:4]] == [
         ("default", "0", "default/seed0"), ("default", "1", "default/seed1"),
         ("max_grad_norm=None", "0", "max_grad_norm=None/seed0"), ("max_grad_norm=None", "1", "max_grad_norm=None/seed1")]
-    assert [r["set_max_grad_norm"] for r in rows] == ["", "", "None", "None", "", ""]  # each run's own change
+    # each run's own value: the baseline's is REINFORCE's default, 1
+    assert [r["set_max_grad_norm"] for r in rows] == ["1", "1", "None", "None", "1", "1"]
     assert all(r["set_max_episodes"] == "3" for r in rows)
     # The baseline ran the config the variants change, and a variant changed only its own field.
     default = json.loads((out / "default" / "seed0" / "record.json").read_text())
-    clipped = json.loads((out / "max_grad_norm=None" / "seed0" / "record.json").read_text())
+    unclipped = json.loads((out / "max_grad_norm=None" / "seed0" / "record.json").read_text())
     assert default["setting"] == {"max_episodes": "3"}
-    assert clipped["setting"] == {"max_episodes": "3", "max_grad_norm": "None"}
+    assert unclipped["setting"] == {"max_episodes": "3", "max_grad_norm": "None"}
     assert "| max_grad_norm=None | 2 |" in (out / "summary.md").read_text()
     # In the library: named variants, crossed with a grid, and the same names again skip the finished runs.
     result = sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [3], "gamma": [0.9, 0.99]}, tmp_path / "lib",
@@ -136,6 +139,46 @@ def test_an_ablation_runs_each_variant_on_every_seed_and_tabulates_it(tmp_path, 
         ("unclipped, gamma=0.9", "max_grad_norm=None_gamma=0.9/seed0"),
         ("unclipped, gamma=0.99", "max_grad_norm=None_gamma=0.99/seed0")]
     assert [r["seed"] for r in result.named("unclipped, gamma=0.9")] == [0]
+
+
+@pytest.mark.slow
+def test_an_ablation_run_again_skips_its_finished_runs_and_judges_them_by_todays_rule(tmp_path, monkeypatch):
+    calls = []
+    real_run = sweep_module._run
+
+    def run(algo, env_id, seed, setting, folder):
+        calls.append(setting)
+        return real_run(algo, env_id, seed, setting, folder)
+
+    monkeypatch.setattr(sweep_module, "_run", run)
+    variants = {"default": {}, "unclipped": {"max_grad_norm": None}}
+    first = sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [10]}, tmp_path, progress=False,
+                  variants=variants)
+    assert len(calls) == 2 and not any(r["solved"] for r in first.records)
+    # A record written by an older rule says solved; its evaluations say otherwise, and they decide.
+    record_path = tmp_path / "default" / "seed0" / "record.json"
+    record = json.loads(record_path.read_text())
+    record_path.write_text(json.dumps({**record, "solved": True, "steps_to_solve": 1}))
+    again = sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [10]}, tmp_path, progress=False,
+                  variants=variants)
+    assert len(calls) == 2  # nothing trained again
+    assert [(r["name"], r["solved"], r["steps_to_solve"]) for r in again.records] == [
+        ("default", False, None), ("unclipped", False, None)]
+    (tmp_path / "max_grad_norm=None" / "seed0" / "evaluations.csv").unlink()  # damaged: run again
+    sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [10]}, tmp_path, progress=False, variants=variants)
+    assert calls[2:] == [{"max_episodes": 10, "max_grad_norm": None}]
+    sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [11]}, tmp_path, progress=False, variants=variants)
+    assert len(calls) == 5  # another budget is another run, in the same folders
+
+
+def test_settings_that_differ_only_past_six_digits_are_two_runs(tmp_path):
+    assert run_name({"lr": 0.00012345671}, ["lr"]) != run_name({"lr": 0.00012345672}, ["lr"])
+    assert run_name({"lr": 0.001, "total_steps": 16384}, ["lr", "total_steps"]) == "lr=0.001_total_steps=16384"
+    with pytest.raises(ConfigError, match="lists 0.01 twice"):
+        parse_setting("ppo", "lr=0.01,0.010")
+    with pytest.raises(ConfigError, match="two settings of the sweep are the same, hidden=8"):
+        sweep("ppo", "CartPole-v1", [0], {"hidden": [(8,), (8,)]}, tmp_path)
+    assert not any(tmp_path.iterdir())
 
 
 def test_an_ablation_refuses_variants_that_cannot_be_told_apart(tmp_path):
@@ -176,6 +219,11 @@ def test_dqn_sweeps_like_the_other_learners(tmp_path):
     (["--variant", "lr=0.1", "--variant", "lr=0.1"], "--variant lr=0.1 is given twice"),
     (["--variant", "lr=0.1", "--set", "lr=0.2"], "variant 'lr=0.1' changes lr, which the sweep's settings set too"),
     (["--variant", "seed=3"], "--variant seed: give the env with --env and the seeds with --seeds"),
+    (["--variant", "normalize_returns=maybe"], "--variant normalize_returns: expected true or false, got 'maybe'"),
+    (["--variant", "normalize_returns=none"], "--variant normalize_returns: none is not a value of this setting"),
+    (["--set", "lr=none"], "--set lr: none is not a value of this setting"),
+    (["--set", "lr=0.01,0.010"], "--set lr lists 0.01 twice; give each value once"),
+    (["--env", "Pendulum-v1"], "Pendulum-v1"),  # REINFORCE needs discrete actions: refused before any run
 ])
 def test_bad_sweep_input_gets_one_line_and_exit_2(args, message, tmp_path, capsys):
     assert main(["sweep", "reinforce", "--out", str(tmp_path / "never"), "--no-progress"] + args) == 2
