@@ -276,18 +276,19 @@ def _sweep(args) -> dict:
     from rlcourse.errors import ConfigError
     from rlcourse.sweep import parse_setting, parse_variant, sweep
 
-    settings: dict = {}
-    for text in args.settings:
-        key, values = parse_setting(args.algo, text)
-        if key in settings:
-            raise ConfigError(f"--set {key} is given twice; list all its values in one: --set {key}=V1,V2,...")
-        settings[key] = values
-    variants: dict = {}
-    for text in args.variants:
-        name, change = parse_variant(args.algo, text)
-        if name in variants:
-            raise ConfigError(f"--variant {text} is given twice")
-        variants[name] = change
+    def once(pairs, twice):
+        """The pairs as a dict; a key given twice is ``twice(key)``, one line."""
+        parsed: dict = {}
+        for key, value in pairs:
+            if key in parsed:
+                raise ConfigError(twice(key))
+            parsed[key] = value
+        return parsed
+
+    settings = once((parse_setting(args.algo, text) for text in args.settings),
+                    lambda key: f"--set {key} is given twice; list all its values in one: --set {key}=V1,V2,...")
+    variants = once((parse_variant(args.algo, text) for text in args.variants),
+                    lambda name: f"--variant {name} is given twice")
     out = args.out or pathlib.Path("runs") / f"sweep-{args.algo}-{args.env}"
     result = sweep(args.algo, args.env, args.seeds, settings, out, backend=args.backend, workers=args.workers,
                    address=args.address, progress=not args.no_progress, variants=variants or None)
