@@ -10,7 +10,7 @@ execute:
   # Locally, a notebook re-runs only when its code changed (the cache lives in
   # _build/.jupyter_cache); CI builds from a fresh clone, so it executes all.
   execute_notebooks: cache
-  timeout: 300          # seconds per cell
+  timeout: 600          # seconds per cell, as nbval's in pyproject.toml: room for a slow machine
   allow_errors: false
   run_in_temp: false
 
@@ -61,6 +61,7 @@ sphinx:
   config:
     bibtex_reference_style: author_year
     nb_merge_streams: true
+    nb_render_markdown_format: gfm  # a cell's Markdown output (a sweep's table) with GitHub's tables
     suppress_warnings: ["mystnb.unknown_mime_type"]
     autodoc_typehints: none
     autodoc_member_order: bysource

@@ -136,7 +136,7 @@ def train_learner(algo: str, config, out, progress: bool = True, command: str | 
     import importlib
 
     import torch
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # text on stderr: in a notebook without ipywidgets, tqdm.auto warns on import
 
     if algo not in LEARNERS:
         raise ConfigError(f"unknown learner {algo!r}; use {', '.join(LEARNERS[:-1])} or {LEARNERS[-1]} "
@@ -191,7 +191,7 @@ def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, c
     """
     import numpy as np
     import torch
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # text on stderr: in a notebook without ipywidgets, tqdm.auto warns on import
 
     from rlcourse import alphazero
     from rlcourse.arena import make_player, match_schedule

@@ -443,7 +443,7 @@ def sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None
     Ctrl-C, the finished runs and their tables are kept and
     :class:`~rlcourse.errors.TrainingInterrupted` says how many.
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # text on stderr: in a notebook without ipywidgets, tqdm.auto warns on import
 
     from rlcourse.runs import prepare_out
 
