@@ -88,24 +88,24 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def _fields(algo: str) -> dict:
-    """The config fields of ``algo`` and their defaults."""
+def _config_fields(algo: str) -> dict[str, dataclasses.Field]:
+    """The config fields of ``algo``, by name."""
     if algo not in ALGOS:
         raise ConfigError(f"unknown learner {algo!r} for a sweep; use one of {', '.join(ALGOS)}"
                           + (" (AlphaZero trains with rlcourse train alphazero)" if algo == "alphazero" else ""))
     import importlib
 
-    config_class = importlib.import_module(f"rlcourse.{algo}").Config
-    return {f.name: f.default for f in dataclasses.fields(config_class)}
+    return {f.name: f for f in dataclasses.fields(importlib.import_module(f"rlcourse.{algo}").Config)}
+
+
+def _fields(algo: str) -> dict:
+    """The config fields of ``algo`` and their defaults."""
+    return {name: f.default for name, f in _config_fields(algo).items()}
 
 
 def _optional(algo: str, key: str) -> bool:
     """Whether the config field ``key`` of ``algo`` may be None (its annotation says ``... | None``)."""
-    import importlib
-
-    config_class = importlib.import_module(f"rlcourse.{algo}").Config
-    field = next(f for f in dataclasses.fields(config_class) if f.name == key)
-    return "None" in str(field.type)
+    return "None" in str(_config_fields(algo)[key].type)
 
 
 def _value(key: str, text: str, default, optional: bool = False, flag: str = "--set"):
@@ -147,12 +147,7 @@ def parse_setting(algo: str, text: str) -> tuple[str, list]:
     if not eq or not key.strip() or not values.strip():
         raise ConfigError(f"--set takes key=value1,value2,... (such as lr=0.001,0.005), got {text!r}")
     key = _check_key(algo, fields, key, "--set")
-    parsed = [_value(key, v, fields[key], _optional(algo, key)) for v in values.split(",")]
-    texts = [_text(v) for v in parsed]
-    if len(set(texts)) < len(texts):
-        twice = next(t for t in texts if texts.count(t) > 1)
-        raise ConfigError(f"--set {key} lists {twice} twice; give each value once")
-    return key, parsed
+    return key, [_value(key, v, fields[key], _optional(algo, key)) for v in values.split(",")]
 
 
 def _check_key(algo: str, fields: dict, key: str, flag: str) -> str:

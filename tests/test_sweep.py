@@ -174,8 +174,9 @@ def test_an_ablation_run_again_skips_its_finished_runs_and_judges_them_by_todays
 def test_settings_that_differ_only_past_six_digits_are_two_runs(tmp_path):
     assert run_name({"lr": 0.00012345671}, ["lr"]) != run_name({"lr": 0.00012345672}, ["lr"])
     assert run_name({"lr": 0.001, "total_steps": 16384}, ["lr", "total_steps"]) == "lr=0.001_total_steps=16384"
-    with pytest.raises(ConfigError, match="lists 0.01 twice"):
-        parse_setting("ppo", "lr=0.01,0.010")
+    assert parse_setting("ppo", "lr=0.01,0.010") == ("lr", [0.01, 0.01])  # the sweep refuses the pair, below
+    with pytest.raises(ConfigError, match="two settings of the sweep are the same, lr=0.01"):
+        sweep("ppo", "CartPole-v1", [0], {"lr": [0.01, 0.01]}, tmp_path)
     with pytest.raises(ConfigError, match="two settings of the sweep are the same, hidden=8"):
         sweep("ppo", "CartPole-v1", [0], {"hidden": [(8,), (8,)]}, tmp_path)
     assert not any(tmp_path.iterdir())
@@ -222,7 +223,7 @@ def test_dqn_sweeps_like_the_other_learners(tmp_path):
     (["--variant", "normalize_returns=maybe"], "--variant normalize_returns: expected true or false, got 'maybe'"),
     (["--variant", "normalize_returns=none"], "--variant normalize_returns: none is not a value of this setting"),
     (["--set", "lr=none"], "--set lr: none is not a value of this setting"),
-    (["--set", "lr=0.01,0.010"], "--set lr lists 0.01 twice; give each value once"),
+    (["--set", "lr=0.01,0.010"], "two settings of the sweep are the same, lr=0.01: give each value once"),
     (["--env", "Pendulum-v1"], "Pendulum-v1"),  # REINFORCE needs discrete actions: refused before any run
 ])
 def test_bad_sweep_input_gets_one_line_and_exit_2(args, message, tmp_path, capsys):
