@@ -42,7 +42,7 @@ import torch
 
 from rlcourse.actor_critic import ActorCriticConfig, Result, explained_variance, make_agent
 from rlcourse.envs import make_vec_env
-from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, solved_threshold
+from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.losses import reinforce_loss, value_loss
 from rlcourse.rollouts import RolloutCollector, make_batch
 
@@ -70,11 +70,9 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
     agent = make_agent(config, envs.single_observation_space, envs.single_action_space)
     optimizer = torch.optim.Adam(agent.parameters(), lr=config.lr, eps=1e-5, foreach=True)
     collector = RolloutCollector(envs, agent, seed=config.seed)
-    evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
-    threshold = solved_threshold(config.env_id)
+    schedule = EvaluationSchedule(config, start)
     result = Result(agent, config)
     num_updates = math.ceil(config.total_steps / (config.num_envs * config.num_steps))
-    next_eval = config.eval_every
 
     for update in range(num_updates):
         # 1-2. A rollout, the critic's values and the advantages.
@@ -99,23 +97,15 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
         optimizer.step()
         if agent.obs_norm is not None:
             agent.obs_norm.update(ro.obs[:-1][ro.valid])
+        result.episode_returns, result.episode_steps = collector.episode_returns, collector.episode_end_steps
         result.diagnostics.append({"env_steps": result.env_steps, "policy_loss": pg_loss.item(),
                                    "value_loss": v_loss.item(), "entropy": entropy.item(),
                                    "explained_variance": explained_variance(b.values.numpy(), b.returns.numpy())})
-        result.episode_returns, result.episode_steps = collector.episode_returns, collector.episode_end_steps
 
         # 4. Evaluate by the protocol.
-        if result.env_steps >= next_eval or update == num_updates - 1:
-            next_eval += config.eval_every
-            reached = record_evaluation(result, evaluator, agent.numpy_actor().mode, start, threshold,
-                                        env_steps=result.env_steps)
-            result.solved = result.solved or reached  # solved once an evaluation reached the threshold
-        if callback is not None:
-            callback(result)
-        if result.solved and config.stop_when_solved:
+        if schedule.after(result, lambda: agent.numpy_actor().mode, result.env_steps,
+                          last=update == num_updates - 1, callback=callback):
             break
 
-    envs.close()
-    evaluator.close()
-    result.wall_s = time.perf_counter() - start
+    schedule.close(result, envs)
     return result

@@ -49,7 +49,7 @@ import torch
 from rlcourse.envs import make_vec_env
 from rlcourse.errors import ConfigError
 from rlcourse.exploration import epsilon_greedy_action, linear_schedule
-from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, solved_threshold
+from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.learner import LearnerConfig, LearnerResult
 from rlcourse.nets import QNetwork
 from rlcourse.replay import ReplayBuffer
@@ -246,15 +246,14 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
     optimizer = torch.optim.Adam(q_net.parameters(), lr=config.lr, fused=True)  # one kernel for all the weights
     buffer = ReplayBuffer(config.buffer_size, obs_dim)
     rng = np.random.default_rng(config.seed)  # exploration and replay sampling
-    evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
-    threshold = solved_threshold(config.env_id)
+    schedule = EvaluationSchedule(config, start)
     result = Result(q_net, config)
     N = config.num_envs
     obs, _ = envs.reset()
     resetting = np.zeros(N, dtype=bool)  # this env's next step is an autoreset (see rlcourse.rollouts)
     running_return = np.zeros(N)
     actor = q_net.numpy_actor()
-    next_train, next_eval = max(config.learning_starts, config.batch_size), config.eval_every
+    next_train = max(config.learning_starts, config.batch_size)
 
     while result.env_steps < config.total_steps:
         # 1. Act epsilon-greedily with the NumPy snapshot.
@@ -301,16 +300,10 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
                 callback(result)
 
         # 4. Evaluate the greedy policy by the protocol.
-        if result.env_steps >= next_eval or result.env_steps >= config.total_steps:
-            next_eval += config.eval_every
-            reached = record_evaluation(result, evaluator, actor.mode, start, threshold, env_steps=result.env_steps)
-            result.solved = result.solved or reached
-            if callback is not None:
-                callback(result)
-            if result.solved and config.stop_when_solved:
-                break
+        last = result.env_steps >= config.total_steps
+        if schedule.due(result.env_steps, last) and schedule.after(result, lambda: actor.mode, result.env_steps,
+                                                                   last, callback):
+            break
 
-    envs.close()
-    evaluator.close()
-    result.wall_s = time.perf_counter() - start
+    schedule.close(result, envs)
     return result

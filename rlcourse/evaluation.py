@@ -33,7 +33,7 @@ from rlcourse.envs import make_vec_env
 from rlcourse.validation import check_choice, check_env_id, check_positive
 
 __all__ = ["SOLVED_AT", "EVAL_SEED_OFFSET", "STATISTICS", "solved_threshold", "solved_by", "EvalResult",
-           "Evaluator", "evaluate", "record_evaluation"]
+           "Evaluator", "evaluate", "record_evaluation", "EvaluationSchedule"]
 
 #: Mean return over 20 greedy evaluation episodes at which an env counts as solved.
 SOLVED_AT = {"CartPole-v1": 475.0, "Pendulum-v1": -200.0, "Acrobot-v1": -100.0}
@@ -166,3 +166,70 @@ def record_evaluation(result, evaluator: Evaluator, act: Callable[[np.ndarray], 
     result.wall_s = time.perf_counter() - start
     result.evaluations.append({**where, "wall_s": result.wall_s, "mean": ev.mean, "std": ev.std, "min": ev.min})
     return solved_by(result.evaluations, threshold, consecutive, statistic)
+
+
+class EvaluationSchedule:
+    """When a training loop evaluates, how it records the evaluation, and when it stops: the part of a
+    learner's loop that every learner shares.
+
+    The loop calls :meth:`after` once per unit of training (an update, an episode, a burst of gradient steps),
+    and stops when it returns True; :meth:`close` ends the run. The evaluations follow the protocol: every
+    ``config.eval_every`` env steps (episodes, for a learner whose config says ``by_episode``) and at the end of
+    the budget, ``config.eval_episodes`` greedy episodes on an env seeded with
+    ``config.seed +`` :data:`EVAL_SEED_OFFSET`, the run solved by the config's rule
+    (:attr:`~rlcourse.learner.LearnerConfig.solved_rule`).
+
+    Args:
+        config: the learner's config (a :class:`~rlcourse.learner.LearnerConfig`).
+        start: the run's ``time.perf_counter()`` at its start (wall times count from it).
+
+    >>> from rlcourse.learner import LearnerConfig, LearnerResult
+    >>> config = LearnerConfig(eval_every=100, eval_episodes=2)
+    >>> schedule = EvaluationSchedule(config, time.perf_counter())
+    >>> result = LearnerResult(None, config)
+    >>> for steps in (50, 100, 150, 200):
+    ...     result.env_steps = steps
+    ...     stop = schedule.after(result, lambda: lambda obs: np.zeros(len(obs), dtype=int), steps)
+    >>> [row["env_steps"] for row in result.evaluations], stop  # at 100 and 200; never solved by falling over
+    ([100, 200], False)
+    >>> schedule.close(result)
+    """
+
+    def __init__(self, config, start: float):
+        self.config, self.start = config, start
+        self.evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
+        self.threshold = solved_threshold(config.env_id)
+        self.statistic, self.consecutive = config.solved_rule
+        self.next = config.eval_every
+        """The progress (env steps, or episodes) at which the next evaluation is due."""
+
+    def due(self, progress: int, last: bool = False) -> bool:
+        """Whether an evaluation is due at ``progress`` env steps (episodes, for a ``by_episode`` learner), or
+        because this is the ``last`` unit of the budget."""
+        return progress >= self.next or last
+
+    def evaluate(self, result, act: Callable[[np.ndarray], np.ndarray], **where) -> None:
+        """Evaluate ``act`` now, append the row (``where``, then ``env_steps``, ``wall_s``, ``mean``, ``std``,
+        ``min``) to ``result.evaluations``, and mark ``result.solved`` once the rule is met."""
+        self.next += self.config.eval_every
+        reached = record_evaluation(result, self.evaluator, act, self.start, self.threshold, self.consecutive,
+                                    self.statistic, **where, env_steps=result.env_steps)
+        result.solved = result.solved or reached  # solved once the rule was met
+
+    def after(self, result, actor: Callable[[], Callable[[np.ndarray], np.ndarray]], progress: int,
+              last: bool = False, callback: Callable | None = None, **where) -> bool:
+        """After one unit of training: evaluate if due (``actor()`` makes the acting function, only then),
+        call ``callback(result)``, and return whether the loop should stop (solved, and the config says to
+        stop when solved)."""
+        if self.due(progress, last):
+            self.evaluate(result, actor(), **where)
+        if callback is not None:
+            callback(result)
+        return result.solved and self.config.stop_when_solved
+
+    def close(self, result, *envs) -> None:
+        """End the run: close the evaluation env and the training ``envs``, and stamp ``result.wall_s``."""
+        for env in envs:
+            env.close()
+        self.evaluator.close()
+        result.wall_s = time.perf_counter() - self.start

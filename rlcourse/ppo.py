@@ -47,7 +47,7 @@ import torch
 from rlcourse.actor_critic import ActorCriticConfig, Result, explained_variance, make_agent
 from rlcourse.envs import make_env, make_vec_env
 from rlcourse.errors import ConfigError
-from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, solved_threshold
+from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.losses import ppo_clip_loss, value_loss
 from rlcourse.rollouts import RewardScaler, RolloutCollector, make_batch
 from rlcourse.validation import check_env_spaces, check_positive_finite
@@ -132,13 +132,11 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
     collector = RolloutCollector(envs, agent, seed=config.seed,
                                  noise_every=config.sde_sample_freq if config.gsde else None)
     scaler = RewardScaler(config.num_envs, config.gamma) if config.normalize_rewards else None
-    evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
-    threshold = solved_threshold(config.env_id)
+    schedule = EvaluationSchedule(config, start)
     result = Result(agent, config)
     batch = config.num_envs * config.num_steps
     num_updates = math.ceil(config.total_steps / batch)
     rng = np.random.default_rng(config.seed)  # minibatch shuffling
-    next_eval = config.eval_every
 
     for update in range(num_updates):
         if config.anneal_lr:
@@ -184,17 +182,9 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
         result.episode_returns, result.episode_steps = collector.episode_returns, collector.episode_end_steps
 
         # 4. Evaluate the policy's mode by the protocol.
-        if result.env_steps >= next_eval or update == num_updates - 1:
-            next_eval += config.eval_every
-            reached = record_evaluation(result, evaluator, agent.numpy_actor().mode, start, threshold,
-                                        env_steps=result.env_steps)
-            result.solved = result.solved or reached  # solved once an evaluation reached the threshold
-        if callback is not None:
-            callback(result)
-        if result.solved and config.stop_when_solved:
+        if schedule.after(result, lambda: agent.numpy_actor().mode, result.env_steps,
+                          last=update == num_updates - 1, callback=callback):
             break
 
-    envs.close()
-    evaluator.close()
-    result.wall_s = time.perf_counter() - start
+    schedule.close(result, envs)
     return result

@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 from rlcourse.envs import make_env
-from rlcourse.evaluation import EVAL_SEED_OFFSET, STATISTICS, Evaluator, record_evaluation, solved_threshold
+from rlcourse.evaluation import STATISTICS, EvaluationSchedule
 from rlcourse.learner import LearnerConfig, LearnerResult
 from rlcourse.losses import reinforce_loss
 from rlcourse.nets import CategoricalPolicy
@@ -119,8 +119,7 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
         policy = CategoricalPolicy(obs_dim, n_actions, config.hidden)
     rng = np.random.default_rng(config.seed)  # the action sampling
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.lr)
-    evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
-    threshold = solved_threshold(config.env_id)
+    schedule = EvaluationSchedule(config, start)
     result = Result(policy, config)
     env_steps = 0
 
@@ -162,16 +161,9 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
 
         # 4. Evaluate the greedy policy by the protocol.
         out_of_budget = episode == config.max_episodes or env_steps >= config.total_steps
-        if episode % config.eval_every == 0 or out_of_budget:
-            if record_evaluation(result, evaluator, policy.numpy_actor().mode, start, threshold,
-                                 config.solved_after, config.solved_on, episode=episode, env_steps=env_steps):
-                result.solved = True
-        if callback is not None:
-            callback(result)
-        if (result.solved and config.stop_when_solved) or out_of_budget:
+        if schedule.after(result, lambda: policy.numpy_actor().mode, episode, last=out_of_budget,
+                          callback=callback, episode=episode) or out_of_budget:
             break
 
-    env.close()
-    evaluator.close()
-    result.wall_s = time.perf_counter() - start
+    schedule.close(result, env)
     return result

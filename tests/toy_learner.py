@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from rlcourse.envs import make_env
-from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, record_evaluation, solved_threshold
+from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.learner import LearnerConfig, LearnerResult
 from rlcourse.validation import check_positive_finite, discrete_actions, flat_observations
 
@@ -63,10 +63,9 @@ def train(config: Config, callback=None) -> Result:
     policy = LinearPolicy(flat_observations(env.observation_space, config.env_id, "TOY"),
                           discrete_actions(env.action_space, config.env_id, "TOY"))
     rng = np.random.default_rng(config.seed)
-    evaluator = Evaluator(config.env_id, config.eval_episodes, seed=config.seed + EVAL_SEED_OFFSET)
-    threshold = solved_threshold(config.env_id)
+    schedule = EvaluationSchedule(config, start)
     result = Result(policy, config)
-    best, best_return, next_eval = policy.weight.clone(), -np.inf, config.eval_every
+    best, best_return = policy.weight.clone(), -np.inf
     while result.env_steps < config.total_steps:
         policy.weight.copy_(best + config.noise * torch.as_tensor(rng.standard_normal(best.shape), dtype=torch.float32))
         obs, _ = env.reset()
@@ -81,15 +80,8 @@ def train(config: Config, callback=None) -> Result:
         policy.weight.copy_(best)
         result.episode_returns.append(episode_return)
         result.episode_steps.append(result.env_steps)
-        if result.env_steps >= next_eval or result.env_steps >= config.total_steps:
-            next_eval += config.eval_every
-            result.solved = record_evaluation(result, evaluator, policy.mode, start, threshold,
-                                              env_steps=result.env_steps) or result.solved
-        if callback is not None:
-            callback(result)
-        if result.solved and config.stop_when_solved:
+        if schedule.after(result, lambda: policy.mode, result.env_steps,
+                          last=result.env_steps >= config.total_steps, callback=callback):
             break
-    env.close()
-    evaluator.close()
-    result.wall_s = time.perf_counter() - start
+    schedule.close(result, env)
     return result
