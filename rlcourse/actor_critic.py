@@ -16,9 +16,10 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from rlcourse.envs import action_kind, flat_observations
 from rlcourse.learner import LearnerConfig, LearnerResult
 from rlcourse.nets import ActorCritic
-from rlcourse.validation import action_kind, check_coefficient, check_finite, check_unit_interval, flat_observations
+from rlcourse.validation import check_coefficient, check_finite, check_unit_interval
 
 __all__ = ["ActorCriticConfig", "make_agent", "explained_variance", "Result"]
 

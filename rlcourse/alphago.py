@@ -38,6 +38,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -230,8 +231,16 @@ class Result:
     games_played: int = 0
     wall_s: float = 0.0
 
+    algo: ClassVar[str] = "alphago"
+    """The recipe's name, in summaries and checkpoints' records."""
+
+    @property
+    def network(self) -> PolicyValueNet:
+        """The policy network: what plays, and what a checkpoint holds (the value network is saved apart)."""
+        return self.policy_net
+
     def summary(self) -> dict:
-        return {"algo": "alphago", "game": self.config.game, "seed": self.config.seed,
+        return {"algo": self.algo, "game": self.config.game, "seed": self.config.seed,
                 "games_played": self.games_played, "pool_size": self.pool_size, "wall_s": round(self.wall_s, 3),
                 "config": asdict(self.config)}
 

@@ -41,6 +41,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -211,9 +212,9 @@ def match_player(game: Game, net: PolicyValueNet, opponent, games: int, simulati
 class Result:
     """The network a run ends with and the history of the run."""
 
-    net: PolicyValueNet
+    network: PolicyValueNet
     """The playing network at the end, which is the last trained one (``gate=False``) or the last one that
-    passed the gate (``gate=True``)."""
+    passed the gate (``gate=True``): what a checkpoint holds, as every learner's result names it."""
     config: Config
     iterations: list[dict] = field(default_factory=list)
     """One row per iteration, with the games played, positions, losses, gate score, whether the trained network
@@ -227,9 +228,17 @@ class Result:
     workers: int = 1
     """How many workers played them."""
 
+    algo: ClassVar[str] = "alphazero"
+    """The learner's name, as in :data:`rlcourse.learner.LEARNERS` and checkpoints' records."""
+
+    @property
+    def net(self) -> PolicyValueNet:
+        """The same network as :attr:`network` (the name earlier versions used)."""
+        return self.network
+
     def summary(self) -> dict:
         games_per_s = self.games_played / self.self_play_s if self.self_play_s > 0 else None
-        return {"algo": "alphazero", "game": self.config.game, "seed": self.config.seed,
+        return {"algo": self.algo, "game": self.config.game, "seed": self.config.seed,
                 "games_played": self.games_played, "wall_s": round(self.wall_s, 3),
                 "iterations": len(self.iterations), "backend": self.backend, "workers": self.workers,
                 "self_play_s": round(self.self_play_s, 3),

@@ -185,6 +185,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     from rlcourse import __version__
+    from rlcourse.backends import BACKENDS
+    from rlcourse.games import GAMES
     from rlcourse.learner import LEARNERS, env_learners
 
     parser = _Parser(prog="rlcourse", description="Train and evaluate the agents of the RL course.")
@@ -197,13 +199,13 @@ def _parser() -> argparse.ArgumentParser:
         algos.add_parser(name, help=LEARNERS[name].help, learner=name)  # its flags: when it parses
 
     az = algos.add_parser("alphazero", help=LEARNERS["alphazero"].help)
-    az.add_argument("--game", choices=["tictactoe", "connect4"], default="tictactoe", help="the game (default: %(default)s)")
+    az.add_argument("--game", choices=list(GAMES), default="tictactoe", help="the game (default: %(default)s)")
     az.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default: %(default)s)")
     az.add_argument("--budget", type=positive_int, default=None, metavar="ITERATIONS",
                     help="self-play iterations (default: the game's preset)")
     az.add_argument("--simulations", type=positive_int, default=None, help="MCTS simulations per self-play move")
     az.add_argument("--workers", type=positive_int, default=None, help="self-play workers (processes or Ray actors)")
-    az.add_argument("--backend", choices=["local", "ray"], default="local",
+    az.add_argument("--backend", choices=list(BACKENDS), default="local",
                     help="where self-play runs: this machine's processes, or Ray actors (default: %(default)s)")
     az.add_argument("--address", default=None, metavar="ADDR",
                     help="with --backend ray, the Ray cluster to join (default: a new Ray instance on 127.0.0.1)")
@@ -219,7 +221,7 @@ def _parser() -> argparse.ArgumentParser:
     az.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
     ar = commands.add_parser("arena", help="play two players against each other")
-    ar.add_argument("--game", choices=["tictactoe", "connect4"], required=True, help="the game")
+    ar.add_argument("--game", choices=list(GAMES), required=True, help="the game")
     ar.add_argument("player_a", help="random, minimax, alphabeta:DEPTH, mcts:SIMS, alphazero, or a checkpoint path")
     ar.add_argument("player_b", help="the opponent, in the same form")
     ar.add_argument("--games", type=positive_int, default=100, help="games, A first in half of them (default: %(default)s)")
@@ -237,7 +239,7 @@ def _parser() -> argparse.ArgumentParser:
     ar.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
 
     pl = commands.add_parser("play", help="play against the trained agent in the terminal")
-    pl.add_argument("game", choices=["tictactoe", "connect4"], help="the game")
+    pl.add_argument("game", choices=list(GAMES), help="the game")
     pl.add_argument("--opponent", default="alphazero", help="who you play (default: the shipped agent)")
     pl.add_argument("--second", action="store_true", help="let the agent move first")
     pl.add_argument("--simulations", type=positive_int, default=None,
@@ -261,7 +263,7 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--variant", action="append", default=[], metavar="KEY=V[,KEY=V...]", dest="variants",
                     help="an ablation: one variant, a change of one or more fields (repeat, one change at a time); "
                          "'default' is the unchanged baseline, such as --variant default --variant gsde=false")
-    sw.add_argument("--backend", choices=["local", "ray"], default="local",
+    sw.add_argument("--backend", choices=list(BACKENDS), default="local",
                     help="where the runs go: this machine, or Ray tasks (default: %(default)s)")
     sw.add_argument("--address", default=None, metavar="ADDR",
                     help="with --backend ray, the Ray cluster to join (default: a new Ray instance on 127.0.0.1)")

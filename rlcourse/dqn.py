@@ -46,14 +46,14 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from rlcourse.envs import make_vec_env
+from rlcourse.envs import discrete_actions, flat_observations, make_vec_env
 from rlcourse.errors import ConfigError
 from rlcourse.exploration import epsilon_greedy_action, linear_schedule
 from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.learner import LearnerConfig, LearnerResult
 from rlcourse.nets import QNetwork
 from rlcourse.replay import ReplayBuffer
-from rlcourse.validation import check_unit_interval, discrete_actions, flat_observations
+from rlcourse.validation import check_unit_interval
 
 __all__ = ["Config", "Result", "train", "td_target", "double_q_target", "update_target", "dqn_loss"]
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlcourse.envs import make_vec_env
-from rlcourse.validation import check_choice, check_env_id, check_positive
+from rlcourse.envs import check_env_id, make_vec_env
+from rlcourse.validation import check_choice, check_positive
 
 __all__ = ["SOLVED_AT", "EVAL_SEED_OFFSET", "STATISTICS", "solved_threshold", "solved_by", "EvalResult",
            "Evaluator", "evaluate", "record_evaluation", "EvaluationSchedule"]

@@ -35,9 +35,10 @@ import typing
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, ClassVar
 
+from rlcourse.envs import check_env_spaces
 from rlcourse.errors import ConfigError
-from rlcourse.validation import (check_choice, check_counts_and_flags, check_env_spaces, check_hidden,
-                                 check_learning_rate, check_max_grad_norm, check_unit_interval, field_types)
+from rlcourse.validation import (check_choice, check_counts_and_flags, check_hidden, check_learning_rate,
+                                 check_max_grad_norm, check_unit_interval, field_types)
 
 if TYPE_CHECKING:
     import torch

@@ -45,12 +45,12 @@ import numpy as np
 import torch
 
 from rlcourse.actor_critic import ActorCriticConfig, Result, explained_variance, make_agent
-from rlcourse.envs import make_env, make_vec_env
+from rlcourse.envs import check_env_spaces, make_env, make_vec_env
 from rlcourse.errors import ConfigError
 from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.losses import ppo_clip_loss, value_loss
 from rlcourse.rollouts import RewardScaler, RolloutCollector, make_batch
-from rlcourse.validation import check_env_spaces, check_positive_finite
+from rlcourse.validation import check_positive_finite
 
 __all__ = ["Config", "PRESETS", "Result", "train"]
 

@@ -39,13 +39,13 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from rlcourse.envs import make_env
+from rlcourse.envs import discrete_actions, flat_observations, make_env
 from rlcourse.evaluation import STATISTICS, EvaluationSchedule
 from rlcourse.learner import LearnerConfig, LearnerResult
 from rlcourse.losses import reinforce_loss
 from rlcourse.nets import CategoricalPolicy
 from rlcourse.returns import discounted_returns, normalize
-from rlcourse.validation import check_coefficient, discrete_actions, flat_observations
+from rlcourse.validation import check_coefficient
 
 __all__ = ["Config", "Result", "train"]
 

@@ -72,11 +72,12 @@ import sys
 import tempfile
 import typing
 
+from rlcourse.envs import check_env_id
 from rlcourse.errors import ConfigError, TrainingInterrupted
 from rlcourse.backends import check_backend
 from rlcourse.files import write_atomic, write_csv
 from rlcourse.learner import field_types, learner
-from rlcourse.validation import check_env_id, check_positive
+from rlcourse.validation import check_positive
 
 __all__ = ["parse_seeds", "parse_setting", "parse_variant", "make_config", "run_name", "sweep",
            "sweep_in_memory", "SweepResult", "read_curve"]

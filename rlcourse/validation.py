@@ -12,8 +12,8 @@ numbers is one and strict (:func:`is_number`): an int or a float, NumPy's includ
 ``"0.9"`` is refused rather than converted.
 
 The checks of an env id and of an env's spaces live with the envs they check, in :mod:`rlcourse.envs`
-(:func:`~rlcourse.envs.check_env_id`, :func:`~rlcourse.envs.check_env_spaces`, ...); they can be imported from
-here too.
+(:func:`~rlcourse.envs.check_env_id`, :func:`~rlcourse.envs.check_env_spaces`, ...): this module imports no env
+library, so a module that checks only numbers (features, Blackjack, Monte Carlo) does not load Gymnasium.
 """
 
 from __future__ import annotations
@@ -26,14 +26,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rlcourse.envs import action_kind, check_env_id, check_env_spaces, discrete_actions, flat_observations
 from rlcourse.errors import ConfigError
 
 __all__ = ["is_number", "check_positive", "check_non_negative", "check_unit_interval", "check_step_size",
            "check_learning_rate", "check_positive_finite", "check_finite", "check_coefficient", "check_max_grad_norm",
-           "check_hidden", "check_flag", "check_choice", "field_types", "check_counts_and_flags",
-           # from rlcourse.envs
-           "check_env_id", "discrete_actions", "flat_observations", "action_kind", "check_env_spaces"]
+           "check_hidden", "check_flag", "check_choice", "field_types", "check_counts_and_flags"]
 
 
 def is_number(value) -> bool:

@@ -65,9 +65,12 @@ def test_help_imports_no_learner():
             "print(sorted(m for m in sys.modules if m.startswith(('rlcourse.', 'torch'))))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     imported = set(json.loads(done.stdout.strip().splitlines()[-1].replace("'", '"')))
-    # the command line, the registry and the checks it parses with; the env checks live in envs (no torch)
+    # the command line, the registries (learners, games, backends) and the checks it parses with; the env checks
+    # live in envs; no torch
+    games = {"rlcourse.games", "rlcourse.games.base", "rlcourse.games.connect_four", "rlcourse.games.openings",
+             "rlcourse.games.tictactoe"}
     assert imported <= {"rlcourse.cli", "rlcourse.errors", "rlcourse.learner", "rlcourse.validation",
-                        "rlcourse.envs"}, imported
+                        "rlcourse.envs", "rlcourse.backends", *games}, imported
     assert {"rlcourse.cli", "rlcourse.learner"} <= imported
 
 

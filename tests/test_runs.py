@@ -21,7 +21,7 @@ def untrained(seen):
     """A stand-in for :func:`rlcourse.alphazero.train` that records torch's threads and returns the first network."""
     def train(config, callback=None, initial=None, backend=None):
         seen.append(torch.get_num_threads())
-        return alphazero.Result(net=alphazero.make_net(make_game(config.game), config), config=config)
+        return alphazero.Result(network=alphazero.make_net(make_game(config.game), config), config=config)
     return train
 
 

@@ -14,10 +14,10 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from rlcourse.envs import make_env
+from rlcourse.envs import discrete_actions, flat_observations, make_env
 from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.learner import LearnerConfig, LearnerResult
-from rlcourse.validation import check_positive_finite, discrete_actions, flat_observations
+from rlcourse.validation import check_positive_finite
 
 
 @dataclass
