@@ -15,6 +15,7 @@ from typing import NamedTuple
 import torch
 
 from rlcourse.errors import ConfigError
+from rlcourse.validation import check_positive_finite
 
 __all__ = ["reinforce_loss", "ppo_clip_loss", "value_loss", "ClipDiagnostics"]
 
@@ -85,8 +86,7 @@ def ppo_clip_loss(log_probs: torch.Tensor, old_log_probs: torch.Tensor, advantag
     >>> round(loss.item(), 4), diag.clipfrac
     (-0.1, 1.0)
     """
-    if clip_eps <= 0:
-        raise ConfigError(f"clip epsilon must be positive, got {clip_eps}")
+    clip_eps = check_positive_finite("clip_eps", clip_eps)
     log_ratio = log_probs - old_log_probs.detach()
     ratio = log_ratio.exp()
     advantages = advantages.detach()

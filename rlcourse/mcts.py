@@ -39,8 +39,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rlcourse.errors import ConfigError, PositionError
+from rlcourse.errors import PositionError
 from rlcourse.games.base import Game, State
+from rlcourse.validation import check_choice, check_positive, check_unit_interval
 
 __all__ = ["Node", "backup", "MCTS", "RandomPlayouts", "terminal_value", "uct_score", "puct_score", "MCTSPlayer"]
 
@@ -143,10 +144,9 @@ class MCTS:
     def __init__(self, game: Game, estimator: Callable, n_simulations: int = 200, c: float = 1.4,
                  rule: str = "uct", dirichlet_alpha: float | None = None, noise_weight: float = 0.25,
                  rng: np.random.Generator | None = None):
-        if n_simulations < 1:
-            raise ConfigError(f"n_simulations must be at least 1, got {n_simulations}")
-        if rule not in ("uct", "puct"):
-            raise ConfigError(f"rule must be 'uct' or 'puct', got {rule!r}")
+        n_simulations = check_positive("n_simulations", n_simulations)
+        rule = check_choice("rule", rule, ("uct", "puct"))
+        noise_weight = check_unit_interval("noise_weight", noise_weight)
         self.game, self.estimator, self.n_simulations, self.c, self.rule = game, estimator, n_simulations, c, rule
         self.dirichlet_alpha, self.noise_weight = dirichlet_alpha, noise_weight
         self.rng = rng if rng is not None else np.random.default_rng()

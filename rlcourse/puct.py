@@ -29,6 +29,7 @@ from rlcourse.games import Game, opening_position, random_openings
 from rlcourse.games.base import State
 from rlcourse.mcts import MCTS, terminal_value
 from rlcourse.nets import PolicyValueNet, denormals_flushed
+from rlcourse.validation import check_non_negative, check_positive_finite
 
 __all__ = ["predict", "one_ply_tactics", "search_batch", "play_games", "self_play_chunk", "argmax_moves",
            "AlphaZeroPlayer"]
@@ -253,8 +254,8 @@ class AlphaZeroPlayer:
 
     def __init__(self, net: PolicyValueNet, simulations: int = 64, c_puct: float = 1.5, name: str = "alphazero",
                  win_in_one: bool = False, block_in_one: bool = False):
-        if simulations < 0:
-            raise ConfigError(f"simulations must be 0 (the network alone) or more, got {simulations}")
+        simulations = check_non_negative("simulations", simulations)  # 0: the network alone
+        c_puct = check_positive_finite("c_puct", c_puct)
         self.net, self.simulations, self.c_puct, self.name = net.eval(), simulations, c_puct, name
         self.win_in_one, self.block_in_one = win_in_one, block_in_one
 

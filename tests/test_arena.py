@@ -107,9 +107,9 @@ def test_explicit_openings_are_cycled():
 
 @pytest.mark.parametrize("kwargs, message", [
     (dict(games=5, random_plies=2), "number must be even; got 5"),
-    (dict(games=4, random_plies=-1), "whole number >= 0, got -1"),
-    (dict(games=5, random_plies=-1), "whole number >= 0, got -1"),
-    (dict(games=4, random_plies=1.5), "whole number >= 0, got 1.5"),
+    (dict(games=4, random_plies=-1), "whole number, 0 or more, got -1"),
+    (dict(games=5, random_plies=-1), "whole number, 0 or more, got -1"),
+    (dict(games=4, random_plies=1.5), "whole number, 0 or more, got 1.5"),
     (dict(games=4, random_plies=8), "tictactoe allows at most 7 random plies"),
     (dict(games=0), "games must be a positive whole number, got 0"),
     (dict(games=4, random_plies=1, openings=[(0,)]), "not both"),

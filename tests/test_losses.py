@@ -98,7 +98,7 @@ def test_clip_loss_matches_a_naive_loop_and_reports_diagnostics():
     same, diag0 = ppo_clip_loss(old, old, adv, 0.2)
     assert diag0.approx_kl == 0 and diag0.clipfrac == 0
     assert same.item() == pytest.approx(-adv.mean().item(), rel=1e-6)
-    with pytest.raises(ValueError, match="clip epsilon must be positive, got 0"):
+    with pytest.raises(ValueError, match="clip_eps must be a positive, finite number, got 0"):
         ppo_clip_loss(new, old, adv, 0)
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from rlcourse.errors import ConfigError
 from rlcourse.games.base import Game, State
+from rlcourse.validation import check_non_negative
 
 __all__ = ["opening_position", "check_plies", "random_openings"]
 
@@ -28,8 +29,7 @@ def opening_position(game: Game, opening: Sequence[int]) -> State:
 def check_plies(game: Game, plies) -> None:
     """Raise :class:`~rlcourse.errors.ConfigError` unless ``plies`` random moves can open ``game``: a whole
     number, 0 or more, that leaves the game open with at least two moves left."""
-    if not isinstance(plies, (int, np.integer)) or plies < 0:
-        raise ConfigError(f"the random plies of an opening must be a whole number >= 0, got {plies!r}")
+    plies = check_non_negative("the random plies of an opening", plies)
     cells = game.rows * game.cols
     if plies > cells - 2:
         raise ConfigError(f"{game.name} allows at most {cells - 2} random plies before a game (the game must still "
