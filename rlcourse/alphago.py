@@ -236,7 +236,7 @@ class Result:
 
     @property
     def network(self) -> PolicyValueNet:
-        """The policy network: what plays, and what a checkpoint holds (the value network is saved apart)."""
+        """The policy network, which plays and which a checkpoint holds (the value network is saved apart)."""
         return self.policy_net
 
     def summary(self) -> dict:
