@@ -2,7 +2,8 @@
 
 :func:`write_atomic` writes the files that a crash must not leave half written:
 checkpoints, a run's curves and a sweep's tables (through :func:`write_csv`), the
-record that marks a sweep's run as finished, the sweep's summary. The new
+record that marks a sweep's run as finished, the sweep's summary, figures (through
+:func:`write_figure`) and animations. The new
 contents go
 
 * to a temporary file in the same folder as the target (so the rename below stays
@@ -31,7 +32,7 @@ import os
 import pathlib
 import tempfile
 
-__all__ = ["write_atomic", "write_csv"]
+__all__ = ["write_atomic", "write_csv", "write_rows", "write_figure"]
 
 
 def _fsync_folder(folder: pathlib.Path) -> None:
@@ -85,3 +86,24 @@ def write_csv(path, rows: list[dict], fieldnames: list[str]) -> pathlib.Path:
     writer.writeheader()
     writer.writerows(rows)
     return write_atomic(path, text.getvalue())
+
+
+def write_rows(path, rows, header: list[str]) -> pathlib.Path:
+    """Write ``rows`` (sequences of values) as a CSV file under ``header``, atomically; returns the path."""
+    text = io.StringIO(newline="")
+    writer = csv.writer(text)
+    writer.writerow(header)
+    writer.writerows(rows)
+    return write_atomic(path, text.getvalue())
+
+
+def write_figure(path, figure, **savefig) -> pathlib.Path:
+    """Save a Matplotlib ``figure`` (``savefig``'s keywords, such as ``dpi``) to ``path``, atomically; the format
+    is the file's suffix (``.png``, ``.svg``, ``.pdf``). Returns the path.
+
+    The image is drawn in memory first, so an error while drawing leaves the old file as it was.
+    """
+    path = pathlib.Path(path)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format=path.suffix.lstrip(".") or "png", **savefig)
+    return write_atomic(path, buffer.getvalue())

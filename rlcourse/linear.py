@@ -45,6 +45,7 @@ import numpy as np
 
 from rlcourse.errors import ConfigError
 from rlcourse.features import TileCoder
+from rlcourse.files import write_rows
 from rlcourse.validation import check_positive, check_positive_finite, check_unit_interval
 
 __all__ = ["random_walk", "WalkData", "walk_episodes", "side_by_side", "on_policy_distribution", "td_matrices", "td_fixed_point",
@@ -481,12 +482,9 @@ def sarsa_mountain_car(seeds=range(10), episodes: int = 500, alpha: float = 0.2,
     out = {"seeds": np.array(seeds), "steps": np.array([r.steps for r in runs]),
            "reached": np.array([r.reached for r in runs])}
     if path is not None:
-        with pathlib.Path(path).open("w", newline="") as f:
-            writer = csv.writer(f)
-            writer.writerow(["seed", "episode", "steps", "reached"])
-            for s, run in zip(seeds, runs):
-                for e, (n, ok) in enumerate(zip(run.steps, run.reached)):
-                    writer.writerow([s, e, int(n), int(ok)])
+        write_rows(path, [[s, e, int(n), int(ok)] for s, run in zip(seeds, runs)
+                          for e, (n, ok) in enumerate(zip(run.steps, run.reached))],
+                   ["seed", "episode", "steps", "reached"])
     return out
 
 

@@ -16,6 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from rlcourse.errors import ConfigError
+from rlcourse.files import write_atomic
 
 __all__ = ["smooth", "plot_learning_curve", "plot_median_band", "learning_curve_figure", "record_episode_gif",
            "board_image", "record_game_gif", "draw_search_tree"]
@@ -114,7 +115,7 @@ def record_episode_gif(env_id: str, act: Callable[[np.ndarray], int], path, seed
     images = [Image.fromarray(f) for f in frames]
     height = round(images[0].height * width / images[0].width)
     images = [im.resize((width, height)).convert("P", palette=Image.Palette.ADAPTIVE, colors=32) for im in images]
-    images[0].save(pathlib.Path(path), save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+    _write_gif(path, images, duration=round(1000 / fps))
     return {"return": total, "steps": steps, "frames": len(images)}
 
 
@@ -157,9 +158,16 @@ def record_game_gif(game, states: Sequence, path, cell: int = 48, seconds_per_mo
     position stays on screen for ``hold_end`` seconds."""
     images = [board_image(game, s, cell).convert("P", palette=0, colors=16) for s in states]
     durations = [round(1000 * seconds_per_move)] * (len(images) - 1) + [round(1000 * hold_end)]
-    path = pathlib.Path(path)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0)
-    return path
+    return _write_gif(path, images, duration=durations)
+
+
+def _write_gif(path, images: list, duration) -> pathlib.Path:
+    """Save ``images`` as a looping animated GIF at ``path``, atomically (:func:`rlcourse.files.write_atomic`)."""
+    import io
+
+    buffer = io.BytesIO()
+    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:], duration=duration, loop=0)
+    return write_atomic(path, buffer.getvalue())
 
 
 def draw_search_tree(ax: Axes, root, max_depth: int = 2, min_visits: int = 1, label=None) -> Axes:

@@ -35,7 +35,7 @@ import tempfile
 from typing import TYPE_CHECKING
 
 from rlcourse.errors import ConfigError, TrainingInterrupted
-from rlcourse.files import write_csv
+from rlcourse.files import write_csv, write_figure
 from rlcourse.learner import learner
 
 if TYPE_CHECKING:
@@ -97,7 +97,7 @@ def _write_learner_run(algo: str, result, out: pathlib.Path, extra: dict | None 
     figure = learning_curve_figure(result, title=f"{algo.upper()} on {result.config.env_id}, seed {result.config.seed}",
                                    threshold=solved_threshold(result.config.env_id),
                                    x="episode" if by_episode else "env_steps")
-    figure.savefig(out / "learning_curve.png", dpi=120)  # made without pyplot: nothing to close, the collector frees it
+    write_figure(out / "learning_curve.png", figure, dpi=120)  # made without pyplot: the collector frees it
     summary["out"] = str(out)
     return summary
 

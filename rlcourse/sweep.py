@@ -75,7 +75,7 @@ import typing
 from rlcourse.envs import check_env_id
 from rlcourse.errors import ConfigError, TrainingInterrupted
 from rlcourse.backends import check_backend
-from rlcourse.files import write_atomic, write_csv
+from rlcourse.files import write_atomic, write_csv, write_figure
 from rlcourse.learner import field_types, learner
 from rlcourse.validation import check_positive
 
@@ -448,8 +448,7 @@ class SweepResult:
         write_csv(self.out / "runs.csv", rows, columns)
         write_csv(self.out / "summary.csv", self.table(), ["setting"])
         write_atomic(self.out / "summary.md", self.markdown())
-        fig = self.figure()
-        fig.savefig(self.out / "learning_curves.png", dpi=120)
+        write_figure(self.out / "learning_curves.png", self.figure(), dpi=120)
 
 
 def read_curve(folder, name: str = "learning_curve.csv") -> dict:
@@ -586,7 +585,7 @@ def _sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None, out,
     def finish(index, name, folder, record, files=None):
         (out / folder).mkdir(parents=True, exist_ok=True)
         for file_name, data in (files or {}).items():
-            (out / folder / file_name).write_bytes(data)
+            write_atomic(out / folder / file_name, data)
         write_atomic(out / folder / RECORD, json.dumps(record))
         records[index] = {**record, "name": name, "folder": folder}
         bar.update(1)
