@@ -14,7 +14,16 @@ backend and for any number of workers.
   store once (``ray.put``); an actor fetches them when its first chunk of the
   iteration arrives, not once per game. An actor that dies is replaced and its
   chunk played again from the same seed, so the iteration ends with the same
-  games as without the fault.
+  games as without the fault; a chunk is given at most :data:`MAX_RESTARTS`
+  replacements, and an actor that cannot start (a node without rlcourse, say) ends
+  the run at once, with a :class:`~rlcourse.errors.BackendError` naming the cause.
+
+:func:`map_unordered` is the one way the package spreads independent jobs over
+workers (a process pool, or Ray tasks) and gets each result back as it comes:
+the local backend's self-play chunks and a sweep's runs go through it. On
+Ctrl-C (or SIGTERM, which the command line turns into Ctrl-C) it cancels the
+jobs that have not started, stops the running ones, and still hands back the
+results that had finished.
 
 Ray is imported only when a :class:`RayBackend` is made: the course never needs it.
 
@@ -40,15 +49,138 @@ import dataclasses
 import os
 import sys
 
-from rlcourse.errors import ConfigError
+from rlcourse.errors import BackendError, ConfigError
 from rlcourse.validation import check_positive
 from rlcourse.games import make_game
 
-__all__ = ["BACKENDS", "Backend", "LocalBackend", "RayBackend", "SelfPlayWorker", "check_backend", "make_backend",
-           "init_ray", "ScalingProjection"]
+__all__ = ["BACKENDS", "MAX_RESTARTS", "Backend", "LocalBackend", "RayBackend", "SelfPlayWorker", "check_backend",
+           "make_backend", "map_unordered", "process_pool", "init_ray", "ScalingProjection"]
 
 #: The names of ``--backend``.
 BACKENDS = ("local", "ray")
+
+#: How many times a Ray self-play chunk is given to a new actor after the one playing it died, before the run
+#: ends with a :class:`~rlcourse.errors.BackendError` (a chunk that always runs out of memory, say).
+MAX_RESTARTS = 3
+
+
+def process_pool(workers: int):
+    """A pool of ``workers`` ``spawn`` processes (:class:`concurrent.futures.ProcessPoolExecutor`)."""
+    import concurrent.futures
+    import multiprocessing
+
+    return concurrent.futures.ProcessPoolExecutor(check_positive("workers", workers),
+                                                  mp_context=multiprocessing.get_context("spawn"))
+
+
+def _stop_pool(pool, futures) -> None:
+    """Cancel the jobs of ``futures`` that have not started and end the processes of ``pool`` that run the
+    others (their results would come too late: the caller stops)."""
+    for future in futures:
+        future.cancel()
+    if any(not future.done() for future in futures):
+        terminate = getattr(pool, "terminate_workers", None)  # Python 3.14
+        if terminate is not None:
+            terminate()
+        else:
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _outcome(future) -> tuple:
+    """A finished future's ``(result, error)``: the job's exception, or the pool's if its process died."""
+    try:
+        return future.result(), None
+    except Exception as err:
+        return None, err
+
+
+def map_unordered(fn, jobs, workers: int = 1, backend: str = "local", address: str | None = None, pool=None):
+    """Call ``fn(*job)`` for every job of ``jobs`` and yield ``(index, result, error)`` as each one ends, in
+    whatever order they end: ``index`` is the job's place in ``jobs``, ``error`` the exception it raised (or
+    None, and then ``result`` is its return value).
+
+    Where the jobs run: in this process, one after another (``backend="local"``, ``workers=1``, no ``pool``);
+    in ``pool`` (a :func:`process_pool`, which the caller keeps and closes) or a new pool of ``workers``
+    ``spawn`` processes (``fn`` must then be a module-level function); or as Ray tasks of one CPU each
+    (``backend="ray"``, on the cluster at ``address`` or on a new Ray instance on this machine). A job whose
+    process or node dies yields the pool's or Ray's error.
+
+    If the caller stops early (a ``break``, an error) or is interrupted (Ctrl-C), the jobs that have not started
+    are cancelled and the running ones are stopped; on Ctrl-C the results that had finished are yielded
+    first, then the ``KeyboardInterrupt`` goes on, so that the caller can record them.
+
+    >>> sorted(map_unordered(pow, [(2, 3), (3, 2)]))
+    [(0, 8, None), (1, 9, None)]
+    """
+    jobs = [tuple(job) for job in jobs]
+    check_backend(backend, address)
+    if backend == "ray":
+        yield from _map_on_ray(fn, jobs, address)
+        return
+    if pool is None and check_positive("workers", workers) == 1:
+        for index, job in enumerate(jobs):
+            try:
+                result = fn(*job)
+            except Exception as err:
+                yield index, None, err
+            else:
+                yield index, result, None
+        return
+    import concurrent.futures
+
+    own = pool is None
+    pool = process_pool(workers) if own else pool
+    futures = {pool.submit(fn, *job): index for index, job in enumerate(jobs)}
+    stopped = False
+    try:
+        for future in concurrent.futures.as_completed(futures):
+            yield futures.pop(future), *_outcome(future)
+    except KeyboardInterrupt:
+        _stop_pool(pool, futures)
+        stopped = True
+        for future, index in list(futures.items()):
+            if future.done() and not future.cancelled():
+                yield index, *_outcome(future)
+        raise
+    finally:
+        if not stopped and futures:  # the caller stopped early
+            _stop_pool(pool, futures)
+        elif own:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _map_on_ray(fn, jobs: list[tuple], address: str | None):
+    """:func:`map_unordered` on Ray tasks."""
+    ray = _import_ray(local=address is None)
+    started = init_ray(address)
+    pending: dict = {}
+    try:
+        task = ray.remote(num_cpus=1)(fn)
+        pending = {task.remote(*job): index for index, job in enumerate(jobs)}
+
+        def outcome(ref) -> tuple:
+            try:
+                return ray.get(ref), None
+            except ray.exceptions.RayError as err:  # the task raised, or its worker or node died
+                return None, err
+
+        try:
+            while pending:
+                [ref], _ = ray.wait(list(pending), num_returns=1)
+                yield pending.pop(ref), *outcome(ref)
+        except KeyboardInterrupt:
+            ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=0) if pending else ([], [])
+            for ref in ready:
+                yield pending.pop(ref), *outcome(ref)
+            raise
+        finally:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def _play_chunk(game_name: str, net_kwargs: dict, state_dict: dict, n_games: int, play: dict, seed: int):
@@ -115,22 +247,28 @@ class LocalBackend(Backend):
         self._pool = None
 
     def self_play(self, game_name: str, net, chunks: list[tuple[int, int]], play: dict) -> list[tuple]:
-        """The examples of each chunk ``(n_games, seed)`` of ``chunks``, in order, played by ``net``."""
+        """The examples of each chunk ``(n_games, seed)`` of ``chunks``, in order, played by ``net``.
+
+        On Ctrl-C (or an error in a chunk), the chunks not started are cancelled and the worker processes
+        stopped: the iteration cannot finish, and the caller keeps the last finished one."""
         state_dict = {k: v.clone() for k, v in net.state_dict().items()}
         args = [(game_name, net.kwargs, state_dict, n, play, seed) for n, seed in chunks]
-        if self.workers == 1:
-            return [_play_chunk(*a) for a in args]
-        if self._pool is None:
-            import concurrent.futures
-            import multiprocessing
-
-            self._pool = concurrent.futures.ProcessPoolExecutor(self.workers,
-                                                                mp_context=multiprocessing.get_context("spawn"))
-        return list(self._pool.map(_play_chunk, *zip(*args)))
+        if self.workers > 1 and self._pool is None:
+            self._pool = process_pool(self.workers)  # kept from one iteration to the next
+        results: list = [None] * len(args)
+        try:
+            for index, examples, error in map_unordered(_play_chunk, args, pool=self._pool):
+                if error is not None:
+                    raise error
+                results[index] = examples
+        except BaseException:
+            self.close()  # its processes may be stopped: a next call starts a new pool
+            raise
+        return results
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.shutdown()
+            self._pool.shutdown(cancel_futures=True)
             self._pool = None
 
 
@@ -211,7 +349,12 @@ class RayBackend(Backend):
 
     Chunks go to whichever actor is free; their examples come back in chunk order. An actor that dies
     mid-chunk (its process killed, its node lost) is replaced by a new one and the chunk is played again from
-    its seed. ``restarts`` counts the replacements and ``nodes`` the ids of the Ray nodes that played chunks.
+    its seed, up to :data:`MAX_RESTARTS` times per chunk; then, or at once if the actor could not start (Ray's
+    ``actor_init_failed``), :meth:`self_play` raises :class:`~rlcourse.errors.BackendError`, one line naming
+    the cause. ``restarts`` counts the replacements and ``nodes`` the ids of the Ray nodes that played chunks.
+
+    The actors, not :func:`map_unordered`'s tasks, play Ray's chunks: each keeps its copy of the network from
+    one chunk to the next, and fetches new weights once per iteration.
     """
 
     name = "ray"
@@ -245,6 +388,7 @@ class RayBackend(Backend):
         todo = collections.deque(range(len(chunks)))
         idle = collections.deque(range(self.workers))
         running: dict = {}  # object reference -> (chunk, actor)
+        tries = [0] * len(chunks)  # the actors each chunk has lost
         while todo or running:
             while todo and idle:
                 chunk, worker = todo.popleft(), idle.popleft()
@@ -257,13 +401,30 @@ class RayBackend(Backend):
             try:
                 results[chunk], node = ray.get(ref)
                 self.nodes.add(node)
-            except lost:  # the actor is gone: a new one replays the chunk from the same seed
+            except lost as err:  # the actor is gone: a new one replays the chunk from the same seed
                 ray.kill(self._actors[worker], no_restart=True)
                 self._actors[worker] = None
+                tries[chunk] += 1
+                if getattr(err, "actor_init_failed", False) or tries[chunk] > MAX_RESTARTS:
+                    for other in running:
+                        ray.cancel(other, force=True)
+                    raise BackendError(self._cause(err, chunk, tries[chunk])) from None
                 self.restarts += 1
                 todo.appendleft(chunk)
             idle.append(worker)
         return results
+
+    @staticmethod
+    def _cause(err: BaseException, chunk: int, tries: int) -> str:
+        """One line on why self-play stopped: the actor's error, with what to check."""
+        lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+        remote = next((line for line in reversed(lines) if ("Error" in line or "error" in line) and
+                       not line.startswith(("File ", "The actor died"))), lines[-1] if lines else type(err).__name__)
+        if getattr(err, "actor_init_failed", False):
+            return (f"a Ray self-play actor could not start ({remote}); check that every node of the cluster has "
+                    f"rlcourse and its dependencies installed")
+        return (f"self-play chunk {chunk} lost its Ray actor {tries} times (the last time: {remote}); stopped "
+                f"after {MAX_RESTARTS} replacements: check the nodes' memory and logs")
 
     def pids(self) -> list[int | None]:
         """The process id of each actor started so far (None for one not started)."""

@@ -147,7 +147,9 @@ def _config_flags(parser: argparse.ArgumentParser, config_class) -> None:
 def _run_flags(parser: argparse.ArgumentParser, name: str) -> None:
     """The flags of ``rlcourse train NAME`` that are not the config's: where the run goes and what it prints."""
     parser.add_argument("--out", type=pathlib.Path, default=None,
-                        help=f"output folder (default: runs/{name}-ENV-seedSEED)")
+                        help=f"output folder (default: runs/{name}-ENV-seedSEED, or the first of its -2, -3, ... "
+                             f"that holds no run)")
+    parser.add_argument("--overwrite", action="store_true", help="replace the run that the output folder holds")
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -216,7 +218,9 @@ def _parser() -> argparse.ArgumentParser:
                          "even number (default: %(default)s)")
     az.add_argument("--init", type=pathlib.Path, default=None, metavar="CHECKPOINT",
                     help="continue from the network in this checkpoint (same game and size) instead of random weights")
-    az.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/alphazero-GAME-seedSEED)")
+    az.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: "
+                    "runs/alphazero-GAME-seedSEED, or the first of its -2, -3, ... that holds no run)")
+    az.add_argument("--overwrite", action="store_true", help="replace the run that the output folder holds")
     az.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     az.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -327,14 +331,28 @@ def _config(args):
     return spec, spec.config.for_env(args.env_id, **given)
 
 
+def _out(args, default: pathlib.Path) -> pathlib.Path:
+    """The run folder of ``train``: ``--out``, or ``default``, or (if ``default`` holds a run and ``--overwrite``
+    is not given) the first of ``default-2``, ``default-3``, ... that holds none, said on stderr."""
+    from rlcourse.runs import fresh_folder
+
+    if args.out is not None or args.overwrite:
+        return args.out or default
+    fresh = fresh_folder(default)
+    if fresh != default:
+        print(f"rlcourse: {default} holds a run already; writing to {fresh} (--overwrite replaces it)",
+              file=sys.stderr)
+    return fresh
+
+
 def _train_alphazero(args) -> dict:
     from rlcourse.runs import train_alphazero
 
     _, config = _config(args)
-    out = args.out or pathlib.Path("runs") / f"alphazero-{args.game}-seed{args.seed}"
+    out = _out(args, pathlib.Path("runs") / f"alphazero-{args.game}-seed{args.seed}")
     summary = train_alphazero(config, out, eval_games=args.eval_games, progress=not args.no_progress,
                               command="rlcourse " + shlex.join(args.argv), initial=args.init,
-                              backend=args.backend, address=args.address)
+                              backend=args.backend, address=args.address, overwrite=args.overwrite)
     if not args.json:
         final = summary["final_eval"]
         print(f"{summary['games_played']} self-play games in {summary['wall_s']:.1f} s; against {final['opponent']} "
@@ -433,9 +451,9 @@ def _train(args) -> dict:
     from rlcourse.runs import train_learner
 
     _, config = _config(args)
-    out = args.out or pathlib.Path("runs") / f"{args.algo}-{config.env_id}-seed{config.seed}"
+    out = _out(args, pathlib.Path("runs") / f"{args.algo}-{config.env_id}-seed{config.seed}")
     summary = train_learner(args.algo, config, out, progress=not args.no_progress,
-                            command="rlcourse " + shlex.join(args.argv))
+                            command="rlcourse " + shlex.join(args.argv), overwrite=args.overwrite)
     if not args.json:
         verdict = "solved" if summary["solved"] else "not solved"
         print(f"{verdict} after {summary['episodes']} episodes ({summary['env_steps']} env steps, "

@@ -38,3 +38,8 @@ class PositionError(RLCourseError, ValueError):
 
 class TrainingInterrupted(KeyboardInterrupt):
     """Ctrl-C during training, after the work so far was saved: the message says where (exit status 130)."""
+
+
+class BackendError(RLCourseError, RuntimeError):
+    """Work that the workers of a backend cannot finish: an actor that cannot start, a chunk that kills every
+    worker it is given. The message names the cause."""

@@ -41,7 +41,7 @@ from rlcourse.learner import learner
 if TYPE_CHECKING:
     from rlcourse.backends import Backend
 
-__all__ = ["prepare_out", "train_learner", "train_alphazero", "FINAL_EVAL_RANDOM_PLIES", "FINAL_EVAL_OPPONENT"]
+__all__ = ["prepare_out", "holds_run", "fresh_folder", "RUN_FILES", "train_learner", "train_alphazero", "FINAL_EVAL_RANDOM_PLIES", "FINAL_EVAL_OPPONENT"]
 
 #: Random plies of each opening of AlphaZero's final evaluation (each opening played twice, colours swapped).
 #: Tic-tac-toe has 9 one-ply openings, all of them draws with perfect play, and leaves most of the game to play;
@@ -53,20 +53,67 @@ FINAL_EVAL_RANDOM_PLIES = {"tictactoe": 1, "connect4": 2}
 FINAL_EVAL_OPPONENT = {"tictactoe": "minimax", "connect4": "alphabeta:4"}
 
 
-def prepare_out(out) -> pathlib.Path:
+#: The files (and the folder ``iterations/``) that a run writes into its folder: a folder holding one of
+#: them holds a run, which :func:`prepare_out` does not mix with a new one.
+RUN_FILES = ("record.json", "policy.safetensors", "latest.safetensors", "learning_curve.csv", "learning_curve.png", "evaluations.csv", "diagnostics.csv", "iterations.csv",
+             "iterations")
+
+
+def holds_run(out) -> bool:
+    """Whether the folder ``out`` holds the files of a run (one of :data:`RUN_FILES`)."""
+    out = pathlib.Path(out)
+    return out.is_dir() and any((out / name).exists() for name in RUN_FILES)
+
+
+def fresh_folder(out) -> pathlib.Path:
+    """``out`` if it holds no run, else the first of ``out-2``, ``out-3``, ... that holds none (the folder
+    a repeated command's default ``--out`` moves on to)."""
+    out = pathlib.Path(out)
+    number = 2
+    candidate = out
+    while holds_run(candidate) or (candidate.exists() and not candidate.is_dir()):
+        candidate = out.with_name(f"{out.name}-{number}")
+        number += 1
+    return candidate
+
+
+def _clear_run(out: pathlib.Path) -> None:
+    """Remove the files of an earlier run from ``out`` (:data:`RUN_FILES`, and the snapshots in
+    ``iterations/``); nothing else in the folder is touched."""
+    for name in RUN_FILES:
+        path = out / name
+        if name == "iterations" and path.is_dir():
+            for snapshot in path.glob("*.safetensors"):
+                snapshot.unlink()
+            if not any(path.iterdir()):
+                path.rmdir()
+        elif path.is_file() or path.is_symlink():
+            path.unlink()
+
+
+def prepare_out(out, overwrite: bool = False) -> pathlib.Path:
     """Make the run folder ``out`` and check that files can be written in it, before any work starts.
 
+    A folder that holds a run already (:func:`holds_run`) is refused, so that the files of two runs never mix
+    (a PPO run's ``diagnostics.csv`` beside a later REINFORCE run's curves, an older run's snapshots beside an
+    interrupted one's); with ``overwrite``, the old run's files are removed first.
+
     Raises :class:`~rlcourse.errors.ConfigError` (one line, naming the folder) if ``out``
-    is an existing file, cannot be created, or is not writable.
+    is an existing file, holds a run (without ``overwrite``), cannot be created, or is not writable.
     """
     out = pathlib.Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"the output folder {str(out)!r} is an existing file; pass a folder with --out")
+    if holds_run(out) and not overwrite:
+        raise ConfigError(f"the output folder {str(out)!r} holds a run already; pass another folder with --out, "
+                          f"or --overwrite to replace that run")
     try:
         out.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=out, prefix=".rlcourse-write-test.")
         os.close(fd)
         os.unlink(probe)
+        if overwrite:
+            _clear_run(out)
     except OSError as err:
         raise ConfigError(f"cannot write in the output folder {str(out)!r} ({err.strerror or err}); pass a "
                           f"writable folder with --out") from None
@@ -102,10 +149,12 @@ def _write_learner_run(algo: str, result, out: pathlib.Path, extra: dict | None 
     return summary
 
 
-def train_learner(algo: str, config, out, progress: bool = True, command: str | None = None) -> dict:
+def train_learner(algo: str, config, out, progress: bool = True, command: str | None = None,
+                  overwrite: bool = False) -> dict:
     """Train ``algo`` (a learner of :data:`rlcourse.learner.LEARNERS`: ``reinforce``, ``a2c``, ``ppo``, ``dqn``)
     with ``config`` and write the run into ``out``.
 
+    ``out`` must not hold a run already, unless ``overwrite`` (:func:`prepare_out`).
     Returns the run's summary (what ``rlcourse train --json`` prints). On Ctrl-C, the
     policy as it was after the last finished episode (REINFORCE), update (A2C, PPO) or burst of gradient
     steps or evaluation (DQN)
@@ -119,7 +168,7 @@ def train_learner(algo: str, config, out, progress: bool = True, command: str | 
     if not isinstance(config, spec.config):
         raise ConfigError(f"train_learner({algo!r}, ...) needs a {spec.module}.Config, got a "
                           f"{type(config).__module__}.{type(config).__name__}")
-    out = prepare_out(out)
+    out = prepare_out(out, overwrite)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small networks: one thread is fastest, and leaves a core for the envs
     by_episode = config.by_episode
@@ -153,7 +202,7 @@ def train_learner(algo: str, config, out, progress: bool = True, command: str | 
 
 def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, command: str | None = None,
                     initial: str | os.PathLike | None = None, backend: str | Backend = "local",
-                    address: str | None = None) -> dict:
+                    address: str | None = None, overwrite: bool = False) -> dict:
     """Run AlphaZero with ``config`` into ``out``, then its final evaluation; returns the summary.
 
     After every iteration the network is saved as ``latest.safetensors`` and
@@ -164,7 +213,8 @@ def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, c
     :data:`rlcourse.arena.ARENA_SIMULATIONS`. ``initial`` is a checkpoint to continue
     from (same game and network size). ``backend`` is where self-play runs: ``local`` or
     ``ray`` (with ``config.workers`` workers, on the Ray cluster at ``address`` if given), or a
-    :class:`~rlcourse.backends.Backend` object, which the caller closes.
+    :class:`~rlcourse.backends.Backend` object, which the caller closes. ``out`` must not hold a run
+    already, unless ``overwrite`` (:func:`prepare_out`; ``initial`` is read before the old files go).
     """
     import numpy as np
     import torch
@@ -189,7 +239,7 @@ def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, c
     owned = isinstance(backend, str)  # made here, so closed here
     if owned:
         check_backend(backend, address)
-    out = prepare_out(out)
+    out = prepare_out(out, overwrite)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # many small forward passes: one thread is fastest
     try:

@@ -112,3 +112,108 @@ def test_bad_inputs_are_refused(kwargs):
 def test_bad_worker_count_is_refused():
     with pytest.raises(ConfigError, match="workers must be a positive whole number, got 0"):
         ScalingProjection(games=8, game_seconds=1.0, learner_seconds=1.0).iteration_seconds(0)
+
+
+class _Lost(Exception):
+    """A fake Ray's ``RayActorError``: an actor that died (``actor_init_failed``: in its constructor)."""
+
+    def __init__(self, message, actor_init_failed=False):
+        super().__init__(message)
+        self.actor_init_failed = actor_init_failed
+
+
+class _FakeRay:
+    """Just enough of Ray for :meth:`RayBackend.self_play`: every chunk sent to an actor fails with ``error()``,
+    or (``error`` None) returns its seed; counts the actors started and the chunks sent."""
+
+    class exceptions:
+        RayActorError = _Lost
+
+        class ActorUnavailableError(Exception):
+            pass
+
+    def __init__(self, error):
+        self.error, self.actors, self.sent, self.killed, self.cancelled = error, 0, 0, 0, 0
+        fake = self
+
+        class Actor:
+            def __init__(self, game_name):
+                fake.actors += 1
+                self.play = self
+
+            def remote(self, weights, version, n_games, play, seed):
+                fake.sent += 1
+                return ("ref", fake.sent, seed)
+
+        class Remote:
+            def remote(self, game_name):
+                return Actor(game_name)
+
+        self.remote_class = Remote()
+
+    def put(self, value):
+        return value
+
+    def wait(self, refs, num_returns=1):
+        return refs[:num_returns], refs[num_returns:]
+
+    def get(self, ref):
+        if self.error is None:
+            return ref[2], "node"
+        raise self.error()
+
+    def kill(self, actor, no_restart=False):
+        self.killed += 1
+
+    def cancel(self, ref, force=False):
+        self.cancelled += 1
+
+
+def fake_ray_backend(error, workers=2):
+    """A :class:`RayBackend` on :class:`_FakeRay` (no Ray started)."""
+    backend = object.__new__(RayBackend)
+    fake = _FakeRay(error)
+    backend.ray, backend.workers, backend.address, backend._started = fake, workers, None, False
+    backend._remote, backend._actors, backend._version = fake.remote_class, [None] * workers, 0
+    backend.restarts, backend.nodes = 0, set()
+    return backend, fake
+
+
+class _Net:
+    kwargs = {}
+
+    def state_dict(self):
+        return {}
+
+
+def test_a_chunk_that_always_loses_its_actor_ends_after_the_cap_in_one_line():
+    from rlcourse.backends import MAX_RESTARTS
+    from rlcourse.errors import BackendError
+
+    backend, fake = fake_ray_backend(lambda: _Lost("The actor died unexpectedly before finishing this task.\n"
+                                                   "\tpid: 12\nThe actor is dead because it was killed by OOM."))
+    with pytest.raises(BackendError) as raised:
+        backend.self_play("tictactoe", _Net(), [(2, 7), (2, 8)], {})
+    message = str(raised.value)
+    assert "\n" not in message and "lost its Ray actor" in message and "killed by OOM" in message
+    assert f"{MAX_RESTARTS + 1} times" in message and "memory" in message
+    # the first chunk was played at most MAX_RESTARTS + 1 times (both workers share the work), then it stopped
+    assert fake.sent <= 2 * (MAX_RESTARTS + 1) and backend.restarts <= 2 * MAX_RESTARTS
+
+
+def test_an_actor_that_cannot_start_ends_self_play_at_once_naming_the_cause():
+    from rlcourse.errors import BackendError
+
+    init_failed = ("The actor died because of an error raised in its creation task, ray::SelfPlayWorker.__init__()"
+                   "\n  File \"x.py\", line 1, in <module>\nModuleNotFoundError: No module named 'rlcourse'")
+    backend, fake = fake_ray_backend(lambda: _Lost(init_failed, actor_init_failed=True))
+    with pytest.raises(BackendError, match=r"could not start \(ModuleNotFoundError: No module named 'rlcourse'\); "
+                                           r"check that every node"):
+        backend.self_play("tictactoe", _Net(), [(2, 7), (2, 8), (2, 9)], {})
+    assert fake.actors == 2 and backend.restarts == 0  # no actor was started again
+
+
+def test_the_fake_ray_plays_every_chunk_in_order_when_nothing_fails():
+    backend, fake = fake_ray_backend(None)
+    assert backend.self_play("tictactoe", _Net(), [(2, 7), (2, 8), (2, 9)], {}) == [7, 8, 9]
+    assert fake.actors == 2 and backend.restarts == 0
