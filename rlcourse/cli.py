@@ -90,6 +90,13 @@ def _finite_or_none(text: str) -> float | None:
         raise argparse.ArgumentTypeError(f"expected a finite number or none, got {text!r}") from None
 
 
+def _positive_seconds(text: str) -> float:
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
 def _sizes(text: str) -> tuple[int, ...]:
     """Layer sizes, ``16,16`` or (as ``sweep --set`` writes them) ``16x16``."""
     try:
@@ -150,6 +157,9 @@ def _run_flags(parser: argparse.ArgumentParser, name: str) -> None:
                         help=f"output folder (default: runs/{name}-ENV-seedSEED, or the first of its -2, -3, ... "
                              f"that holds no run)")
     parser.add_argument("--overwrite", action="store_true", help="replace the run that the output folder holds")
+    parser.add_argument("--checkpoint-every", type=_positive_seconds, default=None, metavar="SECONDS",
+                        help="write the policy and the curves so far every SECONDS of training, so that a killed "
+                             "run keeps its work (default: 300)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -452,8 +462,9 @@ def _train(args) -> dict:
 
     _, config = _config(args)
     out = _out(args, pathlib.Path("runs") / f"{args.algo}-{config.env_id}-seed{config.seed}")
+    every = {} if args.checkpoint_every is None else {"checkpoint_seconds": args.checkpoint_every}
     summary = train_learner(args.algo, config, out, progress=not args.no_progress,
-                            command="rlcourse " + shlex.join(args.argv), overwrite=args.overwrite)
+                            command="rlcourse " + shlex.join(args.argv), overwrite=args.overwrite, **every)
     if not args.json:
         verdict = "solved" if summary["solved"] else "not solved"
         print(f"{verdict} after {summary['episodes']} episodes ({summary['env_steps']} env steps, "
@@ -482,12 +493,35 @@ def _evaluate(args) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status (130 after Ctrl-C, 143 after SIGTERM)."""
     try:
         args = _parser().parse_args(argv)
         args.argv = list(sys.argv[1:] if argv is None else argv)  # recorded in checkpoints
     except SystemExit as exit_:  # --help, --version, or a usage error already printed
         return int(exit_.code or 0)
+    import signal
+    import threading
+
+    terminated = [False]
+
+    def on_sigterm(signum, frame):
+        """SIGTERM (``kill``, ``timeout``, a batch scheduler) as Ctrl-C, so that the work so far is saved as on
+        Ctrl-C; a second one, while that is written, is ignored."""
+        if not terminated[0]:
+            terminated[0] = True
+            raise KeyboardInterrupt
+
+    main_thread = threading.current_thread() is threading.main_thread()  # only it may set a signal handler
+    previous = signal.signal(signal.SIGTERM, on_sigterm) if main_thread else None
+    try:
+        return _dispatch(args, terminated)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _dispatch(args, terminated: list) -> int:
+    """Run the command ``args`` asks for; returns the exit status."""
     try:
         if args.command == "train":
             summary = _train_alphazero(args) if args.algo == "alphazero" else _train(args)
@@ -507,8 +541,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rlcourse: error: {_one_line(str(err.strerror or err) + where)}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, EOFError) as err:
-        print(f"rlcourse: interrupted{'; ' + str(err) if str(err) else ''}", file=sys.stderr)
-        return 130
+        how = "terminated (SIGTERM)" if terminated[0] else "interrupted"
+        print(f"rlcourse: {how}{'; ' + str(err) if str(err) else ''}", file=sys.stderr)
+        return 143 if terminated[0] else 130
     if getattr(args, "json", False):
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
     return 0

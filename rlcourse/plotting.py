@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from rlcourse.errors import ConfigError
 from rlcourse.files import write_atomic
 
-__all__ = ["smooth", "plot_learning_curve", "plot_median_band", "learning_curve_figure", "record_episode_gif",
+__all__ = ["smooth", "plot_learning_curve", "plot_median_band", "sweep_figure", "learning_curve_figure", "record_episode_gif",
            "board_image", "record_game_gif", "draw_search_tree"]
 
 
@@ -64,13 +64,54 @@ def plot_learning_curve(ax: Axes, result, label: str | None = None, color: str |
 
 def plot_median_band(ax: Axes, curves: np.ndarray, x: Sequence[float] | None = None, label: str | None = None,
                      color: str | None = None, quantiles: tuple[float, float] = (0.25, 0.75)) -> Axes:
-    """Median across seeds of ``curves`` (shape ``(n_seeds, T)``) with a band between two quantiles."""
+    """Median across seeds of ``curves`` (shape ``(n_seeds, T)``) with a band between two quantiles; a NaN (a
+    seed with no value at that point yet) is left out of its column."""
     curves = np.asarray(curves, dtype=np.float64)
     x = np.arange(1, curves.shape[1] + 1) if x is None else np.asarray(x)
-    lo, hi = np.quantile(curves, quantiles, axis=0)
-    (line,) = ax.plot(x, np.median(curves, axis=0), color=color, label=label)
+    lo, hi = np.nanquantile(curves, quantiles, axis=0)
+    (line,) = ax.plot(x, np.nanmedian(curves, axis=0), color=color, label=label)
     ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.25, lw=0)
     return ax
+
+
+def sweep_figure(evaluations: dict[str, list[tuple[Sequence[float], Sequence[float]]]], threshold: float | None = None,
+                 quantiles: tuple[float, float] = (0.25, 0.75), points: int = 200,
+                 until: float | None = None) -> Figure:
+    """A sweep's learning curves: for each name (a setting or a variant) of ``evaluations``, in order, the median
+    across its runs of the evaluation return against env steps, with a band between two ``quantiles``
+    (:func:`plot_median_band`).
+
+    ``evaluations`` maps a name to its runs' evaluation curves, each a pair ``(env_steps, mean)`` of arrays of
+    the same length. Each curve is interpolated on ``points`` env steps from 0 to ``until`` (by default the
+    last evaluation of any run); past its own last evaluation a run keeps its last value (a run stopped once solved stays solved), and
+    before its first it has none, so a band starts at the first evaluation of any of its runs. A name without
+    a curve draws nothing; ``threshold`` is a dashed line.
+
+    >>> fig = sweep_figure({"lr=0.01": [([10, 20], [9.0, 30.0]), ([10], [12.0])]}, threshold=475)
+    >>> [line.get_label() for line in fig.axes[0].get_lines()][:1]
+    ['lr=0.01']
+    """
+    fig = Figure(figsize=(6.5, 3.5), layout="constrained")
+    ax = fig.add_subplot()
+    runs = {name: [(np.asarray(steps, dtype=np.float64), np.asarray(mean, dtype=np.float64))
+                   for steps, mean in curves if len(steps)] for name, curves in evaluations.items()}
+    if until is None:
+        until = max((steps[-1] for curves in runs.values() for steps, _ in curves), default=1)
+    grid = np.linspace(0, until, points)
+    drawn = False
+    for name, curves in runs.items():
+        if not curves:
+            continue
+        on_grid = np.array([np.interp(grid, steps, mean, left=np.nan) for steps, mean in curves])
+        seen = ~np.all(np.isnan(on_grid), axis=0)  # from the first evaluation of any run on
+        plot_median_band(ax, on_grid[:, seen], x=grid[seen], label=name, quantiles=quantiles)
+        drawn = True
+    if threshold is not None:
+        ax.axhline(threshold, color="grey", ls="--", lw=1)
+    ax.set(xlabel="env steps", ylabel="evaluation return")
+    if drawn:
+        ax.legend(fontsize=8, loc="lower right")
+    return fig
 
 
 def learning_curve_figure(result, title: str = "", threshold: float | None = None, x: str = "episode") -> Figure:

@@ -32,16 +32,18 @@ import os
 import pathlib
 import sys
 import tempfile
+import time
 from typing import TYPE_CHECKING
 
 from rlcourse.errors import ConfigError, TrainingInterrupted
 from rlcourse.files import write_csv, write_figure
 from rlcourse.learner import learner
+from rlcourse.validation import check_positive_finite
 
 if TYPE_CHECKING:
     from rlcourse.backends import Backend
 
-__all__ = ["prepare_out", "holds_run", "fresh_folder", "RUN_FILES", "train_learner", "train_alphazero", "FINAL_EVAL_RANDOM_PLIES", "FINAL_EVAL_OPPONENT"]
+__all__ = ["prepare_out", "holds_run", "fresh_folder", "RUN_FILES", "CHECKPOINT_SECONDS", "train_learner", "train_alphazero", "FINAL_EVAL_RANDOM_PLIES", "FINAL_EVAL_OPPONENT"]
 
 #: Random plies of each opening of AlphaZero's final evaluation (each opening played twice, colours swapped).
 #: Tic-tac-toe has 9 one-ply openings, all of them draws with perfect play, and leaves most of the game to play;
@@ -149,13 +151,22 @@ def _write_learner_run(algo: str, result, out: pathlib.Path, extra: dict | None 
     return summary
 
 
+#: Seconds between the checkpoints that a learner's run writes while it trains (:func:`train_learner`): a run
+#: killed outright (SIGKILL, a power cut) loses at most this much work.
+CHECKPOINT_SECONDS = 300.0
+
+
 def train_learner(algo: str, config, out, progress: bool = True, command: str | None = None,
-                  overwrite: bool = False) -> dict:
+                  overwrite: bool = False, checkpoint_seconds: float = CHECKPOINT_SECONDS) -> dict:
     """Train ``algo`` (a learner of :data:`rlcourse.learner.LEARNERS`: ``reinforce``, ``a2c``, ``ppo``, ``dqn``)
     with ``config`` and write the run into ``out``.
 
     ``out`` must not hold a run already, unless ``overwrite`` (:func:`prepare_out`).
-    Returns the run's summary (what ``rlcourse train --json`` prints). On Ctrl-C, the
+    Every ``checkpoint_seconds`` of training the policy and the curves so far are written too (the
+    checkpoint's record says ``partial``), each file atomically, so a run killed outright keeps all but the
+    last period's work.
+    Returns the run's summary (what ``rlcourse train --json`` prints). On Ctrl-C (and on SIGTERM, which the
+    command line turns into Ctrl-C), the
     policy as it was after the last finished episode (REINFORCE), update (A2C, PPO) or burst of gradient
     steps or evaluation (DQN)
     and the curves so far are written, and :class:`~rlcourse.errors.TrainingInterrupted`
@@ -175,14 +186,19 @@ def train_learner(algo: str, config, out, progress: bool = True, command: str | 
     bar = tqdm(total=config.max_episodes if by_episode else config.total_steps, unit="ep" if by_episode else "step",
                desc=f"{algo} {config.env_id}", disable=not progress, file=sys.stderr)
     last: dict = {}
+    extra = {"command": command} if command else {}
+    checkpoint_seconds = check_positive_finite("checkpoint_seconds", checkpoint_seconds)
+    saved = [time.monotonic()]
 
     def callback(result):
         bar.update((result.episodes if by_episode else result.env_steps) - bar.n)
         if result.evaluations:
             bar.set_postfix(eval=f"{result.final_eval_mean:.1f}", refresh=False)
         last["result"], last["weights"] = result, copy.deepcopy(result.network.state_dict())  # a consistent copy
+        if time.monotonic() - saved[0] >= checkpoint_seconds:  # the periodic checkpoint, between two updates
+            _write_learner_run(algo, result, out, {**extra, "partial": True})
+            saved[0] = time.monotonic()
 
-    extra = {"command": command} if command else {}
     try:
         result = spec.train(config, callback=callback)
     except KeyboardInterrupt:
@@ -206,7 +222,8 @@ def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, c
     """Run AlphaZero with ``config`` into ``out``, then its final evaluation; returns the summary.
 
     After every iteration the network is saved as ``latest.safetensors`` and
-    ``iterations/NNNN.safetensors`` (so an interrupted run keeps its work), with its error
+    ``iterations/NNNN.safetensors`` (so an interrupted run, by Ctrl-C, SIGTERM or even SIGKILL, keeps every
+    finished iteration), with its error
     rates on the held-aside positions (:func:`rlcourse.strength.held_aside_errors`).
     The final evaluation plays :data:`FINAL_EVAL_OPPONENT` for ``eval_games`` games from
     random openings of :data:`FINAL_EVAL_RANDOM_PLIES` plies, searching

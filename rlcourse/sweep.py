@@ -80,7 +80,7 @@ from rlcourse.learner import field_types, learner
 from rlcourse.validation import check_positive
 
 __all__ = ["parse_seeds", "parse_setting", "parse_variant", "make_config", "run_name", "sweep",
-           "sweep_in_memory", "SweepResult", "read_curve"]
+           "sweep_in_memory", "SweepResult", "read_curve", "Job", "Plan", "plan", "resume", "run"]
 
 RECORD = "record.json"
 """The file that marks a run as finished (written last, atomically)."""
@@ -269,7 +269,7 @@ def _identity(algo: str, env_id: str, seed: int, setting: dict) -> dict:
 def _failed(algo: str, env_id: str, seed_setting: tuple[int, dict], err: BaseException) -> dict:
     """The record of a run that raised ``err``."""
     message = " ".join(str(err).split())[:300]  # one line
-    return {**_identity(algo, env_id, *seed_setting), "status": "failed", "solved": False,
+    return {**_identity(algo, env_id, *seed_setting), "version": _version(), "status": "failed", "solved": False,
             "error": f"{type(err).__name__}: {message}"}
 
 
@@ -278,15 +278,17 @@ def _run(algo: str, env_id: str, seed: int, setting: dict, folder: str) -> dict:
     from rlcourse.runs import train_learner
 
     folder = pathlib.Path(folder)
-    record = _identity(algo, env_id, seed, setting)
+    record = {**_identity(algo, env_id, seed, setting), "version": _version()}
     try:
         config = make_config(algo, env_id, seed, setting)
-        summary = train_learner(algo, config, folder, progress=False)
+        record["config"] = json.loads(json.dumps(dataclasses.asdict(config)))
+        summary = train_learner(algo, config, folder, progress=False, overwrite=True)  # the sweep's own folder
         solved = _solved_fields(folder, config)
     except (KeyboardInterrupt, TrainingInterrupted):
         raise
     except Exception as err:  # a failed run is a result: recorded, shown in the table, retried next time
-        return _failed(algo, env_id, (seed, setting), err)
+        return {**_failed(algo, env_id, (seed, setting), err), **({"config": record["config"]}
+                                                                if "config" in record else {})}
     return {**record, "status": "ok", **solved,
             "episodes": summary["episodes"], "env_steps": summary["env_steps"], "wall_s": summary["wall_s"],
             "final_eval_mean": summary["final_eval_mean"], "error": None}
@@ -388,10 +390,8 @@ class SweepResult:
         between two ``quantiles`` of them (the quartiles; ``(0, 1)``: the worst and the best seed), per setting
         or variant, for those in ``names`` (all by default) in that order. A run that stopped once solved keeps
         its last evaluation, and a curve starts at the first evaluation of any of its seeds."""
-        import numpy as np
-        from matplotlib.figure import Figure
-
         from rlcourse.evaluation import solved_threshold
+        from rlcourse.plotting import sweep_figure
 
         known = list(dict.fromkeys(r["name"] for r in self.records))
         names = known if names is None else list(names)
@@ -402,30 +402,13 @@ class SweepResult:
         lo_q, hi_q = quantiles
         if not 0 <= lo_q <= 0.5 <= hi_q <= 1:
             raise ConfigError(f"quantiles are a lower one in [0, 0.5] and an upper one in [0.5, 1], got {quantiles}")
-        fig = Figure(figsize=(6.5, 3.5), layout="constrained")
-        ax = fig.add_subplot()
         done = [r for r in self.records if r["status"] == "ok"]
-        empty = {"env_steps": np.array([]), "mean": np.array([])}
-        evals = {id(r): self._curve_or(r, "evaluations.csv", empty) for r in done}
-        evals = {k: e if "env_steps" in e else empty for k, e in evals.items()}
-        last = max((e["env_steps"][-1] for e in evals.values() if len(e["env_steps"])), default=1)
-        grid = np.linspace(0, last, 200)
-        for name in names:
-            runs = [evals[id(r)] for r in done if r["name"] == name and len(evals[id(r)]["env_steps"])]
-            if not runs:
-                continue
-            curves = np.array([np.interp(grid, e["env_steps"], e["mean"], left=np.nan) for e in runs])
-            seen = ~np.all(np.isnan(curves), axis=0)  # from the first evaluation of any seed on
-            lo, median, hi = np.nanquantile(curves[:, seen], [lo_q, 0.5, hi_q], axis=0)
-            (line,) = ax.plot(grid[seen], median, label=name)
-            ax.fill_between(grid[seen], lo, hi, color=line.get_color(), alpha=0.25, lw=0)
-        threshold = solved_threshold(done[0]["env"]) if done else None
-        if threshold is not None:
-            ax.axhline(threshold, color="grey", ls="--", lw=1)
-        ax.set(xlabel="env steps", ylabel="evaluation return")
-        if done:
-            ax.legend(fontsize=8, loc="lower right")
-        return fig
+        missing = {"env_steps": [], "mean": []}
+        curves = [(r["name"], self._curve_or(r, "evaluations.csv", missing)) for r in done]
+        curves = [(name, e["env_steps"], e["mean"]) for name, e in curves if len(e.get("env_steps", []))]
+        until = max((steps[-1] for _, steps, _ in curves), default=1)  # the grid spans every run, shown or not
+        evaluations = {name: [(steps, mean) for n, steps, mean in curves if n == name] for name in names}
+        return sweep_figure(evaluations, solved_threshold(done[0]["env"]) if done else None, quantiles, until=until)
 
     def _curve_or(self, run: dict, name: str, missing: dict) -> dict:
         """:meth:`curve`, or ``missing`` if the run wrote no such file."""
@@ -464,19 +447,9 @@ def read_curve(folder, name: str = "learning_curve.csv") -> dict:
     return {k: np.array([float(r[k]) for r in rows]) for k in reader.fieldnames or []}
 
 
-def _finished(folder: pathlib.Path, record: dict) -> dict | None:
-    """The record of a run already finished in ``folder`` with the same learner, env, seed and setting."""
-    try:
-        done = json.loads((folder / RECORD).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    same = all(done.get(k) == v for k, v in record.items())
-    return done if same and done.get("status") == "ok" else None
-
-
 def sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None, out="runs/sweep",
           backend: str = "local", workers: int = 1, address: str | None = None, progress: bool = True,
-          variants: dict[str, dict] | None = None) -> SweepResult:
+          variants: dict[str, dict] | None = None, overwrite: bool = False) -> SweepResult:
     """Train ``algo`` on ``env_id`` for every seed of ``seeds`` and every combination of ``settings``' values
     (config field -> list of values); write one folder per run and the tables into ``out``.
 
@@ -486,12 +459,16 @@ def sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None
     field is either swept in ``settings`` or changed by variants, not both.
 
     ``backend`` is ``local`` (``workers`` processes; 1: in this process) or ``ray`` (tasks on the Ray cluster
-    at ``address``, or on a new Ray instance on this machine). Runs finished by an earlier call are skipped. On
-    Ctrl-C, the finished runs and their tables are kept and
-    :class:`~rlcourse.errors.TrainingInterrupted` says how many.
+    at ``address``, or on a new Ray instance on this machine). Runs finished by an earlier call, by the same
+    rlcourse version and with the same whole config, are skipped (:func:`resume`); with ``overwrite``, every
+    run is run again. On Ctrl-C (or SIGTERM from the command line), the runs not started are cancelled, the
+    finished runs and their tables are kept and :class:`~rlcourse.errors.TrainingInterrupted` says how many.
+
+    The work is three steps, each a function: :func:`plan` (the jobs), :func:`resume` (which have finished)
+    and :func:`run` (the others, through :func:`rlcourse.backends.map_unordered`).
     """
     return _sweep(algo, env_id, seeds, settings, out, backend, workers, address, progress, variants,
-                  in_memory=False)
+                  in_memory=False, overwrite=overwrite)
 
 
 def sweep_in_memory(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None, *,
@@ -517,13 +494,41 @@ def sweep_in_memory(algo: str, env_id: str, seeds, settings: dict[str, list] | N
     return dataclasses.replace(result, out=None, curves=curves)
 
 
-def _sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None, out, backend: str, workers: int,
-           address: str | None, progress: bool, variants: dict[str, dict] | None, in_memory: bool) -> SweepResult:
-    """:func:`sweep`'s work; ``in_memory``: ``out`` is a temporary folder, whose tables nobody reads."""
-    from tqdm import tqdm  # text on stderr: in a notebook without ipywidgets, tqdm.auto warns on import
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One run of a sweep: its row in the table, its folder in the sweep's, its setting and seed."""
 
-    from rlcourse.runs import prepare_out
+    name: str
+    """The setting's or the variant's name in the table."""
+    folder: str
+    """The run's folder, relative to the sweep's (``lr=0.001/seed0``)."""
+    setting: dict
+    """The config fields the run sets (the grid point and the variant's change)."""
+    seed: int
 
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What a sweep will run: its jobs in the table's order, and how the table names them."""
+
+    algo: str
+    env_id: str
+    jobs: list[Job]
+    varied: list[str]
+    """The fields whose values tell the rows apart (the variants' fields, then the swept ones)."""
+    defaults: dict[str, str]
+    """The values, as text, of the fields that some variants change, in the runs that leave them alone."""
+
+
+def plan(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None,
+         variants: dict[str, dict] | None = None) -> Plan:
+    """Check a sweep's arguments (:func:`sweep`'s) and list its jobs: for every variant, every point of the
+    settings' grid, every seed. Bad arguments raise :class:`~rlcourse.errors.ConfigError` before any run.
+
+    >>> p = plan("reinforce", "CartPole-v1", [0, 1], {"lr": [0.01, 0.02]})
+    >>> [(job.name, job.folder) for job in p.jobs][:2]
+    [('lr=0.01', 'lr=0.01/seed0'), ('lr=0.01', 'lr=0.01/seed1')]
+    """
     fields = _fields(algo)
     settings = dict(settings or {})
     for key in settings:
@@ -546,8 +551,6 @@ def _sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None, out,
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ConfigError("a sweep needs at least one seed")
-    check_backend(backend, address)
-    workers = check_positive("workers", workers)
     check_env_id(env_id)
     baseline = make_config(algo, env_id, seeds[0], {})  # an env this learner cannot use fails here, in one line
     changed = list(dict.fromkeys(k for change in variants.values() for k in change))
@@ -565,99 +568,143 @@ def _sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None, out,
     if len(set(folders)) < len(folders):
         twice = next(f for f in folders if folders.count(f) > 1)
         raise ConfigError(f"two settings of the sweep are the same, {twice}: give each value once")
-    out = prepare_out(out)
-    todo, records = [], {}
-    for index, ((name, cell, setting), seed) in enumerate((c, seed) for c in cells for seed in seeds):
-        folder = f"{cell}/seed{seed}"
-        done = _finished(out / folder, _identity(algo, env_id, seed, setting))
+    jobs = [Job(name, f"{cell}/seed{seed}", setting, seed) for name, cell, setting in cells for seed in seeds]
+    return Plan(algo, env_id, jobs, changed + swept, {k: _text(getattr(baseline, k)) for k in changed})
+
+
+def _version() -> str:
+    from rlcourse import __version__
+
+    return __version__
+
+
+def _full_config(algo: str, env_id: str, seed: int, setting: dict) -> dict:
+    """The whole config of a run as its record holds it (plain JSON data: tuples as lists)."""
+    return json.loads(json.dumps(dataclasses.asdict(make_config(algo, env_id, seed, setting))))
+
+
+def _finished(out: pathlib.Path, algo: str, env_id: str, job: Job) -> dict | None:
+    """The record of ``job``'s run, if it finished in ``out`` with the same learner, env, seed and setting, by
+    the same version of rlcourse and with the same whole config (a default changed by a new version, or a
+    learner's preset, makes another run); None if it has to run."""
+    try:
+        done = json.loads((out / job.folder / RECORD).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(done, dict) or done.get("status") != "ok":
+        return None
+    if any(done.get(k) != v for k, v in _identity(algo, env_id, job.seed, job.setting).items()):
+        return None
+    try:
+        config = _full_config(algo, env_id, job.seed, job.setting)
+    except ConfigError:
+        return None
+    return done if done.get("version") == _version() and done.get("config") == config else None
+
+
+def resume(p: Plan, out) -> tuple[dict[int, dict], list[int]]:
+    """Which jobs of the plan ``p`` have finished in the folder ``out``: their records (by the job's index,
+    judged again by today's solving rule from their evaluations) and the indices of the jobs still to run.
+
+    A job counts as finished if its ``record.json`` says ``ok`` for the same learner, env, seed and setting,
+    the same rlcourse version and the same whole config (:func:`_finished`), and its evaluations can be read;
+    anything else (a failed run, an older version's run, damaged files) runs again.
+    """
+    out = pathlib.Path(out)
+    records, todo = {}, []
+    for index, job in enumerate(p.jobs):
+        done = _finished(out, p.algo, p.env_id, job)
         try:  # a finished run is judged again by today's rule, from its evaluations
-            solved = None if done is None else _solved_fields(out / folder, make_config(algo, env_id, seed, setting))
+            solved = None if done is None else _solved_fields(out / job.folder,
+                                                              make_config(p.algo, p.env_id, job.seed, job.setting))
         except (OSError, KeyError, ValueError, ConfigError):  # its files are gone or damaged: run it again
             solved = None
         if solved is not None:
-            records[index] = {**done, **solved, "name": name, "folder": folder}
+            records[index] = {**done, **solved, "name": job.name, "folder": job.folder}
         else:
-            todo.append((index, name, folder, setting, seed))
-    varied = changed + swept
-    bar = tqdm(total=len(cells) * len(seeds), initial=len(records), unit="run", desc=f"sweep {algo} {env_id}",
+            todo.append(index)
+    return records, todo
+
+
+def run(p: Plan, out, todo: list[int], records: dict[int, dict] | None = None, backend: str = "local",
+        workers: int = 1, address: str | None = None, progress: bool = True, on_record=None) -> dict[int, dict]:
+    """Run the jobs of the plan ``p`` whose indices are ``todo`` into the folder ``out``, through
+    :func:`rlcourse.backends.map_unordered` (in this process, in ``workers`` processes, or as Ray tasks); each
+    run's record is written (last, atomically) as soon as it comes back, and added to ``records`` (by index),
+    which is returned. ``on_record`` is called after each.
+
+    On Ctrl-C the runs not started are cancelled, the running ones stopped, the finished ones recorded, and
+    the ``KeyboardInterrupt`` goes on.
+    """
+    from tqdm import tqdm  # text on stderr: in a notebook without ipywidgets, tqdm.auto warns on import
+
+    from rlcourse.backends import map_unordered
+
+    out = pathlib.Path(out)
+    records = {} if records is None else records
+    bar = tqdm(total=len(p.jobs), initial=len(records), unit="run", desc=f"sweep {p.algo} {p.env_id}",
                disable=not progress, file=sys.stderr)
-
-    def finish(index, name, folder, record, files=None):
-        (out / folder).mkdir(parents=True, exist_ok=True)
-        for file_name, data in (files or {}).items():
-            write_atomic(out / folder / file_name, data)
-        write_atomic(out / folder / RECORD, json.dumps(record))
-        records[index] = {**record, "name": name, "folder": folder}
-        bar.update(1)
-        bar.set_postfix(solved=sum(bool(r["solved"]) for r in records.values()), refresh=False)
-
-    defaults = {k: _text(getattr(baseline, k)) for k in changed}  # what the runs that leave a key alone use
-
-    def result() -> SweepResult:
-        return SweepResult(out, [records[i] for i in sorted(records)], varied, defaults)
-
+    jobs = [p.jobs[i] for i in todo]
+    if backend == "ray":  # the runs' files come back from the nodes, which need not share the sweep's disk
+        fn, args = _run_elsewhere, [(p.algo, p.env_id, job.seed, job.setting) for job in jobs]
+    else:
+        fn, args = _run, [(p.algo, p.env_id, job.seed, job.setting, str(out / job.folder)) for job in jobs]
+    if backend != "ray" and workers == 1:
+        fn = _run_here  # looks _run up at each call (a test may replace it)
     try:
-        if backend == "ray":
-            _sweep_on_ray(algo, env_id, todo, address, finish)
-        elif workers == 1:
-            for index, name, folder, setting, seed in todo:
-                finish(index, name, folder, _run(algo, env_id, seed, setting, str(out / folder)))
-        else:
-            import concurrent.futures
-            import multiprocessing
-
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) \
-                    as pool:
-                futures = {pool.submit(_run, algo, env_id, seed, setting, str(out / folder)): (i, name, folder)
-                           for i, name, folder, setting, seed in todo}
-                seed_of = {i: seed for i, _, _, _, seed in todo}
-                setting_of = {i: setting for i, _, _, setting, _ in todo}
-                for future in concurrent.futures.as_completed(futures):
-                    index, name, folder = futures[future]
-                    try:
-                        record = future.result()
-                    except Exception as err:  # the worker process died: a failed run
-                        record = _failed(algo, env_id, (seed_of[index], setting_of[index]), err)
-                    finish(index, name, folder, record)
-    except KeyboardInterrupt:
-        bar.close()
-        if in_memory:
-            raise TrainingInterrupted(f"{len(records)} of {bar.total} runs had finished; a sweep in memory keeps "
-                                      f"none of them (sweep(..., out=FOLDER) keeps its finished runs)") from None
-        result().write()
-        raise TrainingInterrupted(f"{len(records)} of {bar.total} runs finished and kept in {out}/; run the same "
-                                  f"sweep again to do the rest") from None
+        for k, result, error in map_unordered(fn, args, workers=workers, backend=backend, address=address):
+            job, files = jobs[k], None
+            if error is not None:  # the run's process, worker or node died: a failed run
+                record = _failed(p.algo, p.env_id, (job.seed, job.setting), error)
+            elif backend == "ray":
+                record, files = result
+            else:
+                record = result
+            (out / job.folder).mkdir(parents=True, exist_ok=True)
+            for file_name, data in (files or {}).items():
+                write_atomic(out / job.folder / file_name, data)
+            write_atomic(out / job.folder / RECORD, json.dumps(record))
+            records[todo[k]] = {**record, "name": job.name, "folder": job.folder}
+            bar.update(1)
+            bar.set_postfix(solved=sum(bool(r["solved"]) for r in records.values()), refresh=False)
+            if on_record is not None:
+                on_record(records)
     finally:
         bar.close()
+    return records
+
+
+def _run_here(algo: str, env_id: str, seed: int, setting: dict, folder: str) -> dict:
+    """:func:`_run`, looked up when called."""
+    return _run(algo, env_id, seed, setting, folder)
+
+
+def _sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None, out, backend: str, workers: int,
+           address: str | None, progress: bool, variants: dict[str, dict] | None, in_memory: bool,
+           overwrite: bool = False) -> SweepResult:
+    """:func:`sweep`'s work: :func:`plan`, :func:`resume` (unless ``overwrite``), :func:`run`, then the tables;
+    ``in_memory``: ``out`` is a temporary folder, whose tables nobody reads."""
+    from rlcourse.runs import prepare_out
+
+    p = plan(algo, env_id, seeds, settings, variants)
+    check_backend(backend, address)
+    workers = check_positive("workers", workers)
+    out = prepare_out(out, overwrite)
+    records, todo = ({}, list(range(len(p.jobs)))) if overwrite else resume(p, out)
+
+    def result() -> SweepResult:
+        return SweepResult(out, [records[i] for i in sorted(records)], p.varied, p.defaults)
+
+    try:
+        run(p, out, todo, records, backend, workers, address, progress)
+    except KeyboardInterrupt:
+        if in_memory:
+            raise TrainingInterrupted(f"{len(records)} of {len(p.jobs)} runs had finished; a sweep in memory keeps "
+                                      f"none of them (sweep(..., out=FOLDER) keeps its finished runs)") from None
+        result().write()
+        raise TrainingInterrupted(f"{len(records)} of {len(p.jobs)} runs finished and kept in {out}/; run the same "
+                                  f"sweep again to do the rest") from None
     swept = result()
     if not in_memory:
         swept.write()
     return swept
-
-
-def _sweep_on_ray(algo: str, env_id: str, todo: list, address: str | None, finish) -> None:
-    """The runs of ``todo`` as Ray tasks (one CPU each), each finished as soon as it comes back."""
-    from rlcourse.backends import _import_ray, init_ray
-
-    ray = _import_ray(local=address is None)
-    started = init_ray(address)
-    try:
-        task = ray.remote(num_cpus=1)(_run_elsewhere)
-        pending = {task.remote(algo, env_id, seed, setting): (i, name, folder)
-                   for i, name, folder, setting, seed in todo}
-        todo_by_index = {i: (seed, setting) for i, _, _, setting, seed in todo}
-        try:
-            while pending:
-                [ref], _ = ray.wait(list(pending), num_returns=1)
-                index, name, folder = pending.pop(ref)
-                try:
-                    record, files = ray.get(ref)
-                except ray.exceptions.RayError as err:  # the task's worker or node died: a failed run
-                    record, files = _failed(algo, env_id, todo_by_index[index], err), None
-                finish(index, name, folder, record, files)
-        finally:
-            for ref in pending:
-                ray.cancel(ref, force=True)
-    finally:
-        if started:
-            ray.shutdown()
