@@ -138,11 +138,13 @@ def map_unordered(fn, jobs, workers: int = 1, backend: str = "local", address: s
         for future in concurrent.futures.as_completed(futures):
             yield futures.pop(future), *_outcome(future)
     except KeyboardInterrupt:
+        finished = [future for future in futures  # before the stop, which breaks the others; not a job that
+                    if future.done() and not future.cancelled()  # was interrupted itself (Ctrl-C reaches it too)
+                    and not isinstance(future.exception(), KeyboardInterrupt)]
         _stop_pool(pool, futures)
         stopped = True
-        for future, index in list(futures.items()):
-            if future.done() and not future.cancelled():
-                yield index, *_outcome(future)
+        for future in finished:
+            yield futures[future], *_outcome(future)
         raise
     finally:
         if not stopped and futures:  # the caller stopped early

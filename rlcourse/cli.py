@@ -283,7 +283,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="with --backend ray, the Ray cluster to join (default: a new Ray instance on 127.0.0.1)")
     sw.add_argument("--workers", type=positive_int, default=1,
                     help="with --backend local, runs side by side in processes (default: %(default)s)")
-    sw.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/sweep-ALGO-ENV)")
+    sw.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/sweep-ALGO-ENV); "
+                    "the runs it holds already, by this version with the same config, are kept and skipped")
+    sw.add_argument("--overwrite", action="store_true", help="run every run again, replacing the ones kept")
     sw.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
@@ -317,7 +319,8 @@ def _sweep(args) -> dict:
                     lambda name: f"--variant {name} is given twice")
     out = args.out or pathlib.Path("runs") / f"sweep-{args.algo}-{args.env}"
     result = sweep(args.algo, args.env, args.seeds, settings, out, backend=args.backend, workers=args.workers,
-                   address=args.address, progress=not args.no_progress, variants=variants or None)
+                   address=args.address, progress=not args.no_progress, variants=variants or None,
+                   overwrite=args.overwrite)
     if not args.json:
         print(result.markdown() + f"\nwrote {out}/ (runs.csv, summary.csv, summary.md, learning_curves.png)")
     return {"out": str(out), "runs": len(result.records), "table": result.table()}

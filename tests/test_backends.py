@@ -217,3 +217,64 @@ def test_the_fake_ray_plays_every_chunk_in_order_when_nothing_fails():
     backend, fake = fake_ray_backend(None)
     assert backend.self_play("tictactoe", _Net(), [(2, 7), (2, 8), (2, 9)], {}) == [7, 8, 9]
     assert fake.actors == 2 and backend.restarts == 0
+
+
+def interrupt_main_thread_when(condition, poll=0.05):
+    """Start a thread that sends SIGINT (Ctrl-C) to this process's main thread once ``condition()`` holds; returns
+    a list that gets the time of the signal."""
+    import signal
+    import threading
+    import time
+
+    sent = []
+    main = threading.main_thread().ident
+
+    def watch():
+        while not condition():
+            time.sleep(poll)
+        sent.append(time.monotonic())
+        signal.pthread_kill(main, signal.SIGINT)
+
+    threading.Thread(target=watch, daemon=True).start()
+    return sent
+
+
+def test_map_unordered_in_this_process_yields_each_result_or_error_by_index():
+    from rlcourse.backends import map_unordered
+
+    outcomes = list(map_unordered(divmod, [(7, 2), (1, 0), (9, 3)]))
+    assert [(i, r) for i, r, _ in outcomes] == [(0, (3, 1)), (1, None), (2, (3, 0))]
+    assert isinstance(outcomes[1][2], ZeroDivisionError) and outcomes[0][2] is None
+    with pytest.raises(ConfigError, match="unknown backend"):
+        list(map_unordered(divmod, [(1, 1)], backend="spark"))
+
+
+@pytest.mark.slow
+def test_map_unordered_on_processes_gives_every_result_and_a_dead_worker_as_an_error():
+    import os
+
+    from rlcourse.backends import map_unordered
+
+    outcomes = sorted(map_unordered(divmod, [(7, 2), (1, 0), (9, 3)], workers=2), key=lambda o: o[0])
+    assert [r for _, r, _ in outcomes] == [(3, 1), None, (3, 0)] and isinstance(outcomes[1][2], ZeroDivisionError)
+    # a job whose process dies is an error, not a hang
+    died = list(map_unordered(os.abort, [()], workers=2))
+    assert died[0][0] == 0 and died[0][1] is None and "terminated abruptly" in str(died[0][2])
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_local_self_play_cancels_the_chunks_not_started_and_stops_the_workers():
+    import time
+
+    config = alphazero.Config(games_per_iteration=2, games_per_chunk=1, simulations=16)
+    net = alphazero.make_net(make_game("tictactoe"), config)
+    backend = LocalBackend(workers=2)
+    started = time.monotonic()
+    sent = interrupt_main_thread_when(lambda: time.monotonic() - started > 10)  # the pool is up and playing
+    with pytest.raises(KeyboardInterrupt):
+        with backend:
+            # 16 chunks of about 10 s each: over a minute of work on two workers
+            backend.self_play("tictactoe", net, [(400, seed) for seed in range(16)],
+                              alphazero.self_play_settings(config))
+    assert sent and time.monotonic() - sent[0] < 20  # before: the pool played every queued chunk first
+    assert backend._pool is None

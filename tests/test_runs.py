@@ -56,3 +56,71 @@ def test_a_learners_run_gives_the_threads_back_and_draws_its_figure_without_pypl
     runs.train_learner("reinforce", reinforce.Config(max_episodes=1), tmp_path, progress=False)
     assert (tmp_path / "learning_curve.png").stat().st_size > 0
     assert torch.get_num_threads() == threads
+
+
+def test_a_folder_that_holds_a_run_is_refused_unless_overwrite_which_clears_the_old_runs_files(tmp_path):
+    """A PPO run's diagnostics and an AlphaZero run's snapshots do not survive into a later run in the folder."""
+    from rlcourse.errors import ConfigError
+
+    out = tmp_path / "run"
+    runs.prepare_out(out)  # a new folder, and an empty one again, are fine
+    runs.prepare_out(out)
+    for name in ("diagnostics.csv", "policy.safetensors", "learning_curve.png", "iterations/0003.safetensors",
+                 "iterations/0004.safetensors", "notes.txt"):
+        (out / name).parent.mkdir(exist_ok=True)
+        (out / name).write_text("old")
+    with pytest.raises(ConfigError, match=r"the output folder '.*run' holds a run already; pass another folder "
+                                          r"with --out, or --overwrite to replace that run"):
+        runs.prepare_out(out)
+    assert runs.prepare_out(out, overwrite=True) == out
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]  # only the run's own files went
+    for name in runs.RUN_FILES:
+        (out / name).mkdir() if name == "iterations" else (out / name).write_text("old")
+        assert runs.holds_run(out)
+        runs.prepare_out(out, overwrite=True)
+        assert not runs.holds_run(out)
+
+
+def test_a_learners_rerun_refuses_the_folder_and_with_overwrite_leaves_no_leftover(tmp_path):
+    from rlcourse import ppo, reinforce
+    from rlcourse.errors import ConfigError
+
+    runs.train_learner("ppo", ppo.Config(total_steps=256, num_envs=2, num_steps=64, epochs=1,
+                                      minibatch_size=64), tmp_path, progress=False)
+    assert (tmp_path / "diagnostics.csv").is_file()
+    with pytest.raises(ConfigError, match="holds a run already"):
+        runs.train_learner("reinforce", reinforce.Config(max_episodes=1), tmp_path, progress=False)
+    assert (tmp_path / "diagnostics.csv").is_file()  # refused before anything was touched
+    runs.train_learner("reinforce", reinforce.Config(max_episodes=1), tmp_path, progress=False, overwrite=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["evaluations.csv", "learning_curve.csv",
+                                                           "learning_curve.png", "policy.safetensors"]
+
+
+def test_an_alphazero_rerun_with_overwrite_keeps_no_older_snapshot(tmp_path, monkeypatch):
+    seen = []
+    monkeypatch.setattr(alphazero, "train", untrained(seen))
+    (tmp_path / "iterations").mkdir()
+    (tmp_path / "iterations" / "0009.safetensors").write_bytes(b"an older run's")
+    with pytest.raises(Exception, match="holds a run already"):
+        runs.train_alphazero(alphazero.Config(iterations=1, workers=1), tmp_path, eval_games=2, progress=False)
+    runs.train_alphazero(alphazero.Config(iterations=1, workers=1), tmp_path, eval_games=2, progress=False,
+                         overwrite=True)
+    assert not (tmp_path / "iterations").exists() and (tmp_path / "policy.safetensors").is_file()
+
+
+def test_the_default_folder_of_a_repeated_command_moves_on_and_says_so(tmp_path, monkeypatch, capsys):
+    """The README's and the book's commands without --out work when repeated; with --out, a run is kept."""
+    from rlcourse.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    command = ["train", "reinforce", "--max-episodes", "1", "--no-progress"]
+    assert main(command) == 0 and main(command) == 0
+    err = capsys.readouterr().err
+    assert ("rlcourse: runs/reinforce-CartPole-v1-seed0 holds a run already; writing to "
+            "runs/reinforce-CartPole-v1-seed0-2 (--overwrite replaces it)") in err
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["reinforce-CartPole-v1-seed0",
+                                                                     "reinforce-CartPole-v1-seed0-2"]
+    assert main([*command, "--out", "runs/reinforce-CartPole-v1-seed0"]) == 2
+    assert "holds a run already; pass another folder with --out, or --overwrite" in capsys.readouterr().err
+    assert main([*command, "--overwrite"]) == 0  # the default folder itself, replaced
+    assert len(list((tmp_path / "runs").iterdir())) == 2

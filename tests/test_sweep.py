@@ -371,3 +371,91 @@ def test_a_sweep_in_memory_in_two_processes_gives_the_curves_of_one(private_tmp)
             assert without_clock(a_curve := one.curve(a, name)) == without_clock(two.curve(b, name))
             assert len(a_curve["env_steps"]) > 0
     assert not list(private_tmp.glob("rlcourse-sweep-*"))
+
+
+def test_a_plan_lists_the_jobs_in_the_tables_order_and_resume_finds_none_in_a_new_folder(tmp_path):
+    plan = sweep_module.plan("reinforce", "CartPole-v1", [3, 1], {"lr": [0.01, 0.02], "max_episodes": [5]},
+                             variants={"base": {}, "flat": {"gamma": 1.0}})
+    assert [(j.name, j.folder, j.seed) for j in plan.jobs] == [
+        ("base, lr=0.01", "lr=0.01/seed3", 3), ("base, lr=0.01", "lr=0.01/seed1", 1),
+        ("base, lr=0.02", "lr=0.02/seed3", 3), ("base, lr=0.02", "lr=0.02/seed1", 1),
+        ("flat, lr=0.01", "gamma=1_lr=0.01/seed3", 3), ("flat, lr=0.01", "gamma=1_lr=0.01/seed1", 1),
+        ("flat, lr=0.02", "gamma=1_lr=0.02/seed3", 3), ("flat, lr=0.02", "gamma=1_lr=0.02/seed1", 1)]
+    assert plan.jobs[4].setting == {"lr": 0.01, "max_episodes": 5, "gamma": 1.0}
+    assert plan.varied == ["gamma", "lr"] and plan.defaults == {"gamma": str(ReinforceConfig().gamma)}
+    assert sweep_module.resume(plan, tmp_path) == ({}, list(range(8)))
+
+
+@pytest.mark.slow
+def test_a_record_holds_the_version_and_the_whole_config_and_a_mismatch_runs_again(tmp_path, monkeypatch):
+    """A run finished by another version of rlcourse, or under another whole config (a changed default), is not
+    taken as done: it runs again."""
+    import dataclasses
+
+    import rlcourse
+
+    calls = []
+    real_run = sweep_module._run
+
+    def run(algo, env_id, seed, setting, folder):
+        calls.append(seed)
+        return real_run(algo, env_id, seed, setting, folder)
+
+    monkeypatch.setattr(sweep_module, "_run", run)
+    sweep("reinforce", "CartPole-v1", [0, 1], TINY, tmp_path, progress=False)
+    record_path = tmp_path / "default" / "seed0" / "record.json"
+    record = json.loads(record_path.read_text())
+    config = sweep_module.make_config("reinforce", "CartPole-v1", 0, {"max_episodes": 3})
+    assert record["version"] == rlcourse.__version__
+    assert record["config"] == json.loads(json.dumps(dataclasses.asdict(config)))  # every field, not the setting
+    assert record["config"]["gamma"] == config.gamma and record["config"]["seed"] == 0
+    sweep("reinforce", "CartPole-v1", [0, 1], TINY, tmp_path, progress=False)
+    assert calls == [0, 1]  # the same version and config: both skipped
+    record_path.write_text(json.dumps({**record, "version": "0.0.1"}))  # an older version's run
+    other = tmp_path / "default" / "seed1" / "record.json"
+    other.write_text(json.dumps({**json.loads(other.read_text()), "config": {**record["config"], "gamma": 0.5}}))
+    result = sweep("reinforce", "CartPole-v1", [0, 1], TINY, tmp_path, progress=False)
+    assert calls == [0, 1, 0, 1] and [r["status"] for r in result.records] == ["ok", "ok"]
+    assert json.loads(record_path.read_text())["version"] == rlcourse.__version__
+    old = {k: v for k, v in json.loads(record_path.read_text()).items() if k not in ("version", "config")}
+    record_path.write_text(json.dumps(old))  # a record from before records held them
+    sweep("reinforce", "CartPole-v1", [0, 1], TINY, tmp_path, progress=False)
+    assert calls == [0, 1, 0, 1, 0]
+
+
+@pytest.mark.slow
+def test_a_sweep_with_overwrite_runs_everything_again(tmp_path, monkeypatch, capsys):
+    calls = []
+    real_run = sweep_module._run
+
+    def run(algo, env_id, seed, setting, folder):
+        calls.append(seed)
+        return real_run(algo, env_id, seed, setting, folder)
+
+    monkeypatch.setattr(sweep_module, "_run", run)
+    args = ["sweep", "reinforce", "--seeds", "0", "--set", "max_episodes=2", "--out", str(tmp_path), "--no-progress"]
+    assert main(args) == 0 and main(args) == 0 and calls == [0]
+    assert main([*args, "--overwrite"]) == 0 and calls == [0, 0]
+    capsys.readouterr()
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_a_sweep_on_processes_cancels_the_rest_and_records_what_finished(tmp_path):
+    """Ctrl-C reaching only the sweep's own process (as SIGTERM does): the queued runs are cancelled, the running
+    one stopped, the finished one recorded, and the same sweep again skips it."""
+    import time
+
+    from test_backends import interrupt_main_thread_when
+
+    settings = {"max_episodes": [2, 3, 100_000, 100_001], "stop_when_solved": [False]}
+    short = tmp_path / "max_episodes=2" / "seed0" / "record.json"
+    sent = interrupt_main_thread_when(short.exists)
+    with pytest.raises(TrainingInterrupted, match=r"of 4 runs finished and kept in"):
+        sweep("reinforce", "CartPole-v1", [0], settings, tmp_path, workers=2, progress=False)
+    assert sent and time.monotonic() - sent[0] < 30  # before: the pool waited for 100,000 episodes
+    rows = read_rows(tmp_path / "runs.csv")
+    assert {r["folder"] for r in rows} >= {"max_episodes=2/seed0"} and len(rows) <= 2
+    assert not (tmp_path / "max_episodes=100000" / "seed0" / "record.json").exists()
+    assert not (tmp_path / "max_episodes=100001" / "seed0" / "record.json").exists()  # never started
+    records, todo = sweep_module.resume(sweep_module.plan("reinforce", "CartPole-v1", [0], settings), tmp_path)
+    assert 0 in records and 2 in todo and 3 in todo  # the finished run is skipped, the others run again
