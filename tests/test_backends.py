@@ -219,9 +219,9 @@ def test_the_fake_ray_plays_every_chunk_in_order_when_nothing_fails():
     assert fake.actors == 2 and backend.restarts == 0
 
 
-def interrupt_main_thread_when(condition, poll=0.05):
-    """Start a thread that sends SIGINT (Ctrl-C) to this process's main thread once ``condition()`` holds; returns
-    a list that gets the time of the signal."""
+def interrupt_main_thread_when(condition, poll=0.05, signum=None):
+    """Start a thread that sends ``signum`` (SIGINT, Ctrl-C, by default) to this process's main thread once
+    ``condition()`` holds; returns a list that gets the time of the signal."""
     import signal
     import threading
     import time
@@ -233,7 +233,7 @@ def interrupt_main_thread_when(condition, poll=0.05):
         while not condition():
             time.sleep(poll)
         sent.append(time.monotonic())
-        signal.pthread_kill(main, signal.SIGINT)
+        signal.pthread_kill(main, signal.SIGINT if signum is None else signum)
 
     threading.Thread(target=watch, daemon=True).start()
     return sent

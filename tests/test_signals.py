@@ -82,3 +82,19 @@ def test_sigterm_keeps_alphazeros_last_finished_iteration(tmp_path):
     assert "rlcourse: terminated (SIGTERM); the network after the last finished iteration is in" in err
     latest = load(out / "latest.safetensors")
     assert latest["algo"] == "alphazero" and latest["extra"]["iteration"] >= 1
+
+
+@pytest.mark.slow
+def test_sigterm_stops_a_sweep_which_keeps_its_finished_runs(tmp_path, capsys):
+    from rlcourse.cli import main
+    from test_backends import interrupt_main_thread_when
+
+    first = tmp_path / "default" / "seed0" / "record.json"
+    sent = interrupt_main_thread_when(first.exists, signum=signal.SIGTERM)
+    status = main(["sweep", "reinforce", "--seeds", "0-40", "--set", "max_episodes=3", "--out", str(tmp_path),
+                   "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 143 and sent, err
+    assert "rlcourse: terminated (SIGTERM);" in err and "of 41 runs finished and kept in" in err
+    assert (tmp_path / "runs.csv").is_file() and first.is_file()
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is gone once main returns
