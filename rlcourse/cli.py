@@ -17,7 +17,9 @@ into ``--out``: ``policy.safetensors`` (the checkpoint), ``learning_curve.png``,
 ``evaluations.csv`` and, for A2C and PPO, ``diagnostics.csv`` (one row per
 update: approximate KL, clip fraction, explained variance, losses, entropy; for DQN,
 one row per burst of gradient steps: epsilon, loss, mean Q). With ``--json`` the last line on stdout is one JSON
-object summarizing the run.
+object summarizing the run. An ``--out`` that holds a run already is refused unless ``--overwrite``; without
+``--out``, a repeated command moves on to a new folder (``runs/ppo-Pendulum-v1-seed0-2``). SIGTERM is handled
+as Ctrl-C: the work so far is saved (exit status 143).
 
 Bad input (an unknown env, an unsupported action space, a hyperparameter out
 of range, a missing or foreign checkpoint) ends with one line on stderr,

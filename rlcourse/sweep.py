@@ -639,6 +639,7 @@ def run(p: Plan, out, todo: list[int], records: dict[int, dict] | None = None, b
     from tqdm import tqdm  # text on stderr: in a notebook without ipywidgets, tqdm.auto warns on import
 
     from rlcourse.backends import map_unordered
+    from rlcourse.runs import prepare_out
 
     out = pathlib.Path(out)
     records = {} if records is None else records
@@ -660,6 +661,8 @@ def run(p: Plan, out, todo: list[int], records: dict[int, dict] | None = None, b
                 record, files = result
             else:
                 record = result
+            if files is not None:  # a run made elsewhere: its files replace whatever an earlier run left here
+                prepare_out(out / job.folder, overwrite=True)
             (out / job.folder).mkdir(parents=True, exist_ok=True)
             for file_name, data in (files or {}).items():
                 write_atomic(out / job.folder / file_name, data)
