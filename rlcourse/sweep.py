@@ -73,6 +73,7 @@ import tempfile
 import typing
 
 from rlcourse.envs import check_env_id
+from rlcourse import __version__
 from rlcourse.errors import ConfigError, TrainingInterrupted
 from rlcourse.backends import check_backend
 from rlcourse.files import write_atomic, write_csv, write_figure
@@ -281,7 +282,7 @@ def _run(algo: str, env_id: str, seed: int, setting: dict, folder: str) -> dict:
     record = {**_identity(algo, env_id, seed, setting), "version": _version()}
     try:
         config = make_config(algo, env_id, seed, setting)
-        record["config"] = json.loads(json.dumps(dataclasses.asdict(config)))
+        record["config"] = _plain_config(config)
         summary = train_learner(algo, config, folder, progress=False, overwrite=True)  # the sweep's own folder
         solved = _solved_fields(folder, config)
     except (KeyboardInterrupt, TrainingInterrupted):
@@ -573,14 +574,13 @@ def plan(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None,
 
 
 def _version() -> str:
-    from rlcourse import __version__
-
+    """The rlcourse version that a run's record holds."""
     return __version__
 
 
-def _full_config(algo: str, env_id: str, seed: int, setting: dict) -> dict:
-    """The whole config of a run as its record holds it (plain JSON data: tuples as lists)."""
-    return json.loads(json.dumps(dataclasses.asdict(make_config(algo, env_id, seed, setting))))
+def _plain_config(config) -> dict:
+    """A run's whole config as its record holds it (plain JSON data: tuples as lists)."""
+    return json.loads(json.dumps(dataclasses.asdict(config)))
 
 
 def _finished(out: pathlib.Path, algo: str, env_id: str, job: Job) -> dict | None:
@@ -596,7 +596,7 @@ def _finished(out: pathlib.Path, algo: str, env_id: str, job: Job) -> dict | Non
     if any(done.get(k) != v for k, v in _identity(algo, env_id, job.seed, job.setting).items()):
         return None
     try:
-        config = _full_config(algo, env_id, job.seed, job.setting)
+        config = _plain_config(make_config(algo, env_id, job.seed, job.setting))
     except ConfigError:
         return None
     return done if done.get("version") == _version() and done.get("config") == config else None
