@@ -17,7 +17,9 @@ into ``--out``: ``policy.safetensors`` (the checkpoint), ``learning_curve.png``,
 ``evaluations.csv`` and, for A2C and PPO, ``diagnostics.csv`` (one row per
 update: approximate KL, clip fraction, explained variance, losses, entropy; for DQN,
 one row per burst of gradient steps: epsilon, loss, mean Q). With ``--json`` the last line on stdout is one JSON
-object summarizing the run.
+object summarizing the run. An ``--out`` that holds a run already is refused unless ``--overwrite``; without
+``--out``, a repeated command moves on to a new folder (``runs/ppo-Pendulum-v1-seed0-2``). SIGTERM is handled
+as Ctrl-C: the work so far is saved (exit status 143).
 
 Bad input (an unknown env, an unsupported action space, a hyperparameter out
 of range, a missing or foreign checkpoint) ends with one line on stderr,
@@ -90,6 +92,13 @@ def _finite_or_none(text: str) -> float | None:
         raise argparse.ArgumentTypeError(f"expected a finite number or none, got {text!r}") from None
 
 
+def _positive_seconds(text: str) -> float:
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
 def _sizes(text: str) -> tuple[int, ...]:
     """Layer sizes, ``16,16`` or (as ``sweep --set`` writes them) ``16x16``."""
     try:
@@ -147,7 +156,12 @@ def _config_flags(parser: argparse.ArgumentParser, config_class) -> None:
 def _run_flags(parser: argparse.ArgumentParser, name: str) -> None:
     """The flags of ``rlcourse train NAME`` that are not the config's: where the run goes and what it prints."""
     parser.add_argument("--out", type=pathlib.Path, default=None,
-                        help=f"output folder (default: runs/{name}-ENV-seedSEED)")
+                        help=f"output folder (default: runs/{name}-ENV-seedSEED, or the first of its -2, -3, ... "
+                             f"that holds no run)")
+    parser.add_argument("--overwrite", action="store_true", help="replace the run that the output folder holds")
+    parser.add_argument("--checkpoint-every", type=_positive_seconds, default=None, metavar="SECONDS",
+                        help="write the policy and the curves so far every SECONDS of training, so that a killed "
+                             "run keeps its work (default: 300)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -216,7 +230,9 @@ def _parser() -> argparse.ArgumentParser:
                          "even number (default: %(default)s)")
     az.add_argument("--init", type=pathlib.Path, default=None, metavar="CHECKPOINT",
                     help="continue from the network in this checkpoint (same game and size) instead of random weights")
-    az.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/alphazero-GAME-seedSEED)")
+    az.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: "
+                    "runs/alphazero-GAME-seedSEED, or the first of its -2, -3, ... that holds no run)")
+    az.add_argument("--overwrite", action="store_true", help="replace the run that the output folder holds")
     az.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     az.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -269,7 +285,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="with --backend ray, the Ray cluster to join (default: a new Ray instance on 127.0.0.1)")
     sw.add_argument("--workers", type=positive_int, default=1,
                     help="with --backend local, runs side by side in processes (default: %(default)s)")
-    sw.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/sweep-ALGO-ENV)")
+    sw.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/sweep-ALGO-ENV); "
+                    "the runs it holds already, by this version with the same config, are kept and skipped")
+    sw.add_argument("--overwrite", action="store_true", help="run every run again, replacing the ones kept")
     sw.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
@@ -303,7 +321,8 @@ def _sweep(args) -> dict:
                     lambda name: f"--variant {name} is given twice")
     out = args.out or pathlib.Path("runs") / f"sweep-{args.algo}-{args.env}"
     result = sweep(args.algo, args.env, args.seeds, settings, out, backend=args.backend, workers=args.workers,
-                   address=args.address, progress=not args.no_progress, variants=variants or None)
+                   address=args.address, progress=not args.no_progress, variants=variants or None,
+                   overwrite=args.overwrite)
     if not args.json:
         print(result.markdown() + f"\nwrote {out}/ (runs.csv, summary.csv, summary.md, learning_curves.png)")
     return {"out": str(out), "runs": len(result.records), "table": result.table()}
@@ -327,14 +346,28 @@ def _config(args):
     return spec, spec.config.for_env(args.env_id, **given)
 
 
+def _out(args, default: pathlib.Path) -> pathlib.Path:
+    """The run folder of ``train``: ``--out``, or ``default``, or (if ``default`` holds a run and ``--overwrite``
+    is not given) the first of ``default-2``, ``default-3``, ... that holds none, said on stderr."""
+    from rlcourse.runs import fresh_folder
+
+    if args.out is not None or args.overwrite:
+        return args.out or default
+    fresh = fresh_folder(default)
+    if fresh != default:
+        print(f"rlcourse: {default} holds a run already; writing to {fresh} (--overwrite replaces it)",
+              file=sys.stderr)
+    return fresh
+
+
 def _train_alphazero(args) -> dict:
     from rlcourse.runs import train_alphazero
 
     _, config = _config(args)
-    out = args.out or pathlib.Path("runs") / f"alphazero-{args.game}-seed{args.seed}"
+    out = _out(args, pathlib.Path("runs") / f"alphazero-{args.game}-seed{args.seed}")
     summary = train_alphazero(config, out, eval_games=args.eval_games, progress=not args.no_progress,
                               command="rlcourse " + shlex.join(args.argv), initial=args.init,
-                              backend=args.backend, address=args.address)
+                              backend=args.backend, address=args.address, overwrite=args.overwrite)
     if not args.json:
         final = summary["final_eval"]
         print(f"{summary['games_played']} self-play games in {summary['wall_s']:.1f} s; against {final['opponent']} "
@@ -433,9 +466,10 @@ def _train(args) -> dict:
     from rlcourse.runs import train_learner
 
     _, config = _config(args)
-    out = args.out or pathlib.Path("runs") / f"{args.algo}-{config.env_id}-seed{config.seed}"
+    out = _out(args, pathlib.Path("runs") / f"{args.algo}-{config.env_id}-seed{config.seed}")
+    every = {} if args.checkpoint_every is None else {"checkpoint_seconds": args.checkpoint_every}
     summary = train_learner(args.algo, config, out, progress=not args.no_progress,
-                            command="rlcourse " + shlex.join(args.argv))
+                            command="rlcourse " + shlex.join(args.argv), overwrite=args.overwrite, **every)
     if not args.json:
         verdict = "solved" if summary["solved"] else "not solved"
         print(f"{verdict} after {summary['episodes']} episodes ({summary['env_steps']} env steps, "
@@ -464,12 +498,35 @@ def _evaluate(args) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status (130 after Ctrl-C, 143 after SIGTERM)."""
     try:
         args = _parser().parse_args(argv)
         args.argv = list(sys.argv[1:] if argv is None else argv)  # recorded in checkpoints
     except SystemExit as exit_:  # --help, --version, or a usage error already printed
         return int(exit_.code or 0)
+    import signal
+    import threading
+
+    terminated = [False]
+
+    def on_sigterm(signum, frame):
+        """SIGTERM (``kill``, ``timeout``, a batch scheduler) as Ctrl-C, so that the work so far is saved as on
+        Ctrl-C; a second one, while that is written, is ignored."""
+        if not terminated[0]:
+            terminated[0] = True
+            raise KeyboardInterrupt
+
+    main_thread = threading.current_thread() is threading.main_thread()  # only it may set a signal handler
+    previous = signal.signal(signal.SIGTERM, on_sigterm) if main_thread else None
+    try:
+        return _dispatch(args, terminated)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _dispatch(args, terminated: list) -> int:
+    """Run the command ``args`` asks for; returns the exit status."""
     try:
         if args.command == "train":
             summary = _train_alphazero(args) if args.algo == "alphazero" else _train(args)
@@ -489,8 +546,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rlcourse: error: {_one_line(str(err.strerror or err) + where)}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, EOFError) as err:
-        print(f"rlcourse: interrupted{'; ' + str(err) if str(err) else ''}", file=sys.stderr)
-        return 130
+        how = "terminated (SIGTERM)" if terminated[0] else "interrupted"
+        print(f"rlcourse: {how}{'; ' + str(err) if str(err) else ''}", file=sys.stderr)
+        return 143 if terminated[0] else 130
     if getattr(args, "json", False):
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}))
     return 0

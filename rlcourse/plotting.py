@@ -16,8 +16,9 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from rlcourse.errors import ConfigError
+from rlcourse.files import write_atomic
 
-__all__ = ["smooth", "plot_learning_curve", "plot_median_band", "learning_curve_figure", "record_episode_gif",
+__all__ = ["smooth", "plot_learning_curve", "plot_median_band", "sweep_figure", "learning_curve_figure", "record_episode_gif",
            "board_image", "record_game_gif", "draw_search_tree"]
 
 
@@ -63,13 +64,54 @@ def plot_learning_curve(ax: Axes, result, label: str | None = None, color: str |
 
 def plot_median_band(ax: Axes, curves: np.ndarray, x: Sequence[float] | None = None, label: str | None = None,
                      color: str | None = None, quantiles: tuple[float, float] = (0.25, 0.75)) -> Axes:
-    """Median across seeds of ``curves`` (shape ``(n_seeds, T)``) with a band between two quantiles."""
+    """Median across seeds of ``curves`` (shape ``(n_seeds, T)``) with a band between two quantiles; a NaN (a
+    seed with no value at that point yet) is left out of its column."""
     curves = np.asarray(curves, dtype=np.float64)
     x = np.arange(1, curves.shape[1] + 1) if x is None else np.asarray(x)
-    lo, hi = np.quantile(curves, quantiles, axis=0)
-    (line,) = ax.plot(x, np.median(curves, axis=0), color=color, label=label)
+    lo, hi = np.nanquantile(curves, quantiles, axis=0)
+    (line,) = ax.plot(x, np.nanmedian(curves, axis=0), color=color, label=label)
     ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.25, lw=0)
     return ax
+
+
+def sweep_figure(evaluations: dict[str, list[tuple[Sequence[float], Sequence[float]]]], threshold: float | None = None,
+                 quantiles: tuple[float, float] = (0.25, 0.75), points: int = 200,
+                 until: float | None = None) -> Figure:
+    """A sweep's learning curves: for each name (a setting or a variant) of ``evaluations``, in order, the median
+    across its runs of the evaluation return against env steps, with a band between two ``quantiles``
+    (:func:`plot_median_band`).
+
+    ``evaluations`` maps a name to its runs' evaluation curves, each a pair ``(env_steps, mean)`` of arrays of
+    the same length. Each curve is interpolated on ``points`` env steps from 0 to ``until`` (by default the
+    last evaluation of any run); past its own last evaluation a run keeps its last value (a run stopped once solved stays solved), and
+    before its first it has none, so a band starts at the first evaluation of any of its runs. A name without
+    a curve draws nothing; ``threshold`` is a dashed line.
+
+    >>> fig = sweep_figure({"lr=0.01": [([10, 20], [9.0, 30.0]), ([10], [12.0])]}, threshold=475)
+    >>> [line.get_label() for line in fig.axes[0].get_lines()][:1]
+    ['lr=0.01']
+    """
+    fig = Figure(figsize=(6.5, 3.5), layout="constrained")
+    ax = fig.add_subplot()
+    runs = {name: [(np.asarray(steps, dtype=np.float64), np.asarray(mean, dtype=np.float64))
+                   for steps, mean in curves if len(steps)] for name, curves in evaluations.items()}
+    if until is None:
+        until = max((steps[-1] for curves in runs.values() for steps, _ in curves), default=1)
+    grid = np.linspace(0, until, points)
+    drawn = False
+    for name, curves in runs.items():
+        if not curves:
+            continue
+        on_grid = np.array([np.interp(grid, steps, mean, left=np.nan) for steps, mean in curves])
+        seen = ~np.all(np.isnan(on_grid), axis=0)  # from the first evaluation of any run on
+        plot_median_band(ax, on_grid[:, seen], x=grid[seen], label=name, quantiles=quantiles)
+        drawn = True
+    if threshold is not None:
+        ax.axhline(threshold, color="grey", ls="--", lw=1)
+    ax.set(xlabel="env steps", ylabel="evaluation return")
+    if drawn:
+        ax.legend(fontsize=8, loc="lower right")
+    return fig
 
 
 def learning_curve_figure(result, title: str = "", threshold: float | None = None, x: str = "episode") -> Figure:
@@ -114,7 +156,7 @@ def record_episode_gif(env_id: str, act: Callable[[np.ndarray], int], path, seed
     images = [Image.fromarray(f) for f in frames]
     height = round(images[0].height * width / images[0].width)
     images = [im.resize((width, height)).convert("P", palette=Image.Palette.ADAPTIVE, colors=32) for im in images]
-    images[0].save(pathlib.Path(path), save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+    _write_gif(path, images, duration=round(1000 / fps))
     return {"return": total, "steps": steps, "frames": len(images)}
 
 
@@ -157,9 +199,16 @@ def record_game_gif(game, states: Sequence, path, cell: int = 48, seconds_per_mo
     position stays on screen for ``hold_end`` seconds."""
     images = [board_image(game, s, cell).convert("P", palette=0, colors=16) for s in states]
     durations = [round(1000 * seconds_per_move)] * (len(images) - 1) + [round(1000 * hold_end)]
-    path = pathlib.Path(path)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0)
-    return path
+    return _write_gif(path, images, duration=durations)
+
+
+def _write_gif(path, images: list, duration) -> pathlib.Path:
+    """Save ``images`` as a looping animated GIF at ``path``, atomically (:func:`rlcourse.files.write_atomic`)."""
+    import io
+
+    buffer = io.BytesIO()
+    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:], duration=duration, loop=0)
+    return write_atomic(path, buffer.getvalue())
 
 
 def draw_search_tree(ax: Axes, root, max_depth: int = 2, min_visits: int = 1, label=None) -> Axes:

@@ -32,16 +32,18 @@ import os
 import pathlib
 import sys
 import tempfile
+import time
 from typing import TYPE_CHECKING
 
 from rlcourse.errors import ConfigError, TrainingInterrupted
-from rlcourse.files import write_csv
+from rlcourse.files import write_csv, write_figure
 from rlcourse.learner import learner
+from rlcourse.validation import check_positive_finite
 
 if TYPE_CHECKING:
     from rlcourse.backends import Backend
 
-__all__ = ["prepare_out", "train_learner", "train_alphazero", "FINAL_EVAL_RANDOM_PLIES", "FINAL_EVAL_OPPONENT"]
+__all__ = ["prepare_out", "holds_run", "fresh_folder", "RUN_FILES", "CHECKPOINT_SECONDS", "train_learner", "train_alphazero", "FINAL_EVAL_RANDOM_PLIES", "FINAL_EVAL_OPPONENT"]
 
 #: Random plies of each opening of AlphaZero's final evaluation (each opening played twice, colours swapped).
 #: Tic-tac-toe has 9 one-ply openings, all of them draws with perfect play, and leaves most of the game to play;
@@ -53,20 +55,67 @@ FINAL_EVAL_RANDOM_PLIES = {"tictactoe": 1, "connect4": 2}
 FINAL_EVAL_OPPONENT = {"tictactoe": "minimax", "connect4": "alphabeta:4"}
 
 
-def prepare_out(out) -> pathlib.Path:
+#: The files (and the folder ``iterations/``) that a run writes into its folder: a folder holding one of
+#: them holds a run, which :func:`prepare_out` does not mix with a new one.
+RUN_FILES = ("record.json", "policy.safetensors", "latest.safetensors", "learning_curve.csv", "learning_curve.png", "evaluations.csv", "diagnostics.csv", "iterations.csv",
+             "iterations")
+
+
+def holds_run(out) -> bool:
+    """Whether the folder ``out`` holds the files of a run (one of :data:`RUN_FILES`)."""
+    out = pathlib.Path(out)
+    return out.is_dir() and any((out / name).exists() for name in RUN_FILES)
+
+
+def fresh_folder(out) -> pathlib.Path:
+    """``out`` if it holds no run, else the first of ``out-2``, ``out-3``, ... that holds none (the folder
+    a repeated command's default ``--out`` moves on to)."""
+    out = pathlib.Path(out)
+    number = 2
+    candidate = out
+    while holds_run(candidate) or (candidate.exists() and not candidate.is_dir()):
+        candidate = out.with_name(f"{out.name}-{number}")
+        number += 1
+    return candidate
+
+
+def _clear_run(out: pathlib.Path) -> None:
+    """Remove the files of an earlier run from ``out`` (:data:`RUN_FILES`, and the snapshots in
+    ``iterations/``); nothing else in the folder is touched."""
+    for name in RUN_FILES:
+        path = out / name
+        if name == "iterations" and path.is_dir():
+            for snapshot in path.glob("*.safetensors"):
+                snapshot.unlink()
+            if not any(path.iterdir()):
+                path.rmdir()
+        elif path.is_file() or path.is_symlink():
+            path.unlink()
+
+
+def prepare_out(out, overwrite: bool = False) -> pathlib.Path:
     """Make the run folder ``out`` and check that files can be written in it, before any work starts.
 
+    A folder that holds a run already (:func:`holds_run`) is refused, so that the files of two runs never mix
+    (a PPO run's ``diagnostics.csv`` beside a later REINFORCE run's curves, an older run's snapshots beside an
+    interrupted one's); with ``overwrite``, the old run's files are removed first.
+
     Raises :class:`~rlcourse.errors.ConfigError` (one line, naming the folder) if ``out``
-    is an existing file, cannot be created, or is not writable.
+    is an existing file, holds a run (without ``overwrite``), cannot be created, or is not writable.
     """
     out = pathlib.Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"the output folder {str(out)!r} is an existing file; pass a folder with --out")
+    if holds_run(out) and not overwrite:
+        raise ConfigError(f"the output folder {str(out)!r} holds a run already; pass another folder with --out, "
+                          f"or --overwrite to replace that run")
     try:
         out.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=out, prefix=".rlcourse-write-test.")
         os.close(fd)
         os.unlink(probe)
+        if overwrite:
+            _clear_run(out)
     except OSError as err:
         raise ConfigError(f"cannot write in the output folder {str(out)!r} ({err.strerror or err}); pass a "
                           f"writable folder with --out") from None
@@ -97,16 +146,27 @@ def _write_learner_run(algo: str, result, out: pathlib.Path, extra: dict | None 
     figure = learning_curve_figure(result, title=f"{algo.upper()} on {result.config.env_id}, seed {result.config.seed}",
                                    threshold=solved_threshold(result.config.env_id),
                                    x="episode" if by_episode else "env_steps")
-    figure.savefig(out / "learning_curve.png", dpi=120)  # made without pyplot: nothing to close, the collector frees it
+    write_figure(out / "learning_curve.png", figure, dpi=120)  # made without pyplot: the collector frees it
     summary["out"] = str(out)
     return summary
 
 
-def train_learner(algo: str, config, out, progress: bool = True, command: str | None = None) -> dict:
+#: Seconds between the checkpoints that a learner's run writes while it trains (:func:`train_learner`): a run
+#: killed outright (SIGKILL, a power cut) loses at most this much work.
+CHECKPOINT_SECONDS = 300.0
+
+
+def train_learner(algo: str, config, out, progress: bool = True, command: str | None = None,
+                  overwrite: bool = False, checkpoint_seconds: float = CHECKPOINT_SECONDS) -> dict:
     """Train ``algo`` (a learner of :data:`rlcourse.learner.LEARNERS`: ``reinforce``, ``a2c``, ``ppo``, ``dqn``)
     with ``config`` and write the run into ``out``.
 
-    Returns the run's summary (what ``rlcourse train --json`` prints). On Ctrl-C, the
+    ``out`` must not hold a run already, unless ``overwrite`` (:func:`prepare_out`).
+    Every ``checkpoint_seconds`` of training the policy and the curves so far are written too (the
+    checkpoint's record says ``partial``), each file atomically, so a run killed outright keeps all but the
+    last period's work.
+    Returns the run's summary (what ``rlcourse train --json`` prints). On Ctrl-C (and on SIGTERM, which the
+    command line turns into Ctrl-C), the
     policy as it was after the last finished episode (REINFORCE), update (A2C, PPO) or burst of gradient
     steps or evaluation (DQN)
     and the curves so far are written, and :class:`~rlcourse.errors.TrainingInterrupted`
@@ -119,21 +179,26 @@ def train_learner(algo: str, config, out, progress: bool = True, command: str | 
     if not isinstance(config, spec.config):
         raise ConfigError(f"train_learner({algo!r}, ...) needs a {spec.module}.Config, got a "
                           f"{type(config).__module__}.{type(config).__name__}")
-    out = prepare_out(out)
+    out = prepare_out(out, overwrite)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small networks: one thread is fastest, and leaves a core for the envs
     by_episode = config.by_episode
     bar = tqdm(total=config.max_episodes if by_episode else config.total_steps, unit="ep" if by_episode else "step",
                desc=f"{algo} {config.env_id}", disable=not progress, file=sys.stderr)
     last: dict = {}
+    extra = {"command": command} if command else {}
+    checkpoint_seconds = check_positive_finite("checkpoint_seconds", checkpoint_seconds)
+    saved = [time.monotonic()]
 
     def callback(result):
         bar.update((result.episodes if by_episode else result.env_steps) - bar.n)
         if result.evaluations:
             bar.set_postfix(eval=f"{result.final_eval_mean:.1f}", refresh=False)
         last["result"], last["weights"] = result, copy.deepcopy(result.network.state_dict())  # a consistent copy
+        if time.monotonic() - saved[0] >= checkpoint_seconds:  # the periodic checkpoint, between two updates
+            _write_learner_run(algo, result, out, {**extra, "partial": True})
+            saved[0] = time.monotonic()
 
-    extra = {"command": command} if command else {}
     try:
         result = spec.train(config, callback=callback)
     except KeyboardInterrupt:
@@ -153,18 +218,20 @@ def train_learner(algo: str, config, out, progress: bool = True, command: str | 
 
 def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, command: str | None = None,
                     initial: str | os.PathLike | None = None, backend: str | Backend = "local",
-                    address: str | None = None) -> dict:
+                    address: str | None = None, overwrite: bool = False) -> dict:
     """Run AlphaZero with ``config`` into ``out``, then its final evaluation; returns the summary.
 
     After every iteration the network is saved as ``latest.safetensors`` and
-    ``iterations/NNNN.safetensors`` (so an interrupted run keeps its work), with its error
+    ``iterations/NNNN.safetensors`` (so an interrupted run, by Ctrl-C, SIGTERM or even SIGKILL, keeps every
+    finished iteration), with its error
     rates on the held-aside positions (:func:`rlcourse.strength.held_aside_errors`).
     The final evaluation plays :data:`FINAL_EVAL_OPPONENT` for ``eval_games`` games from
     random openings of :data:`FINAL_EVAL_RANDOM_PLIES` plies, searching
     :data:`rlcourse.arena.ARENA_SIMULATIONS`. ``initial`` is a checkpoint to continue
     from (same game and network size). ``backend`` is where self-play runs: ``local`` or
     ``ray`` (with ``config.workers`` workers, on the Ray cluster at ``address`` if given), or a
-    :class:`~rlcourse.backends.Backend` object, which the caller closes.
+    :class:`~rlcourse.backends.Backend` object, which the caller closes. ``out`` must not hold a run
+    already, unless ``overwrite`` (:func:`prepare_out`; ``initial`` is read before the old files go).
     """
     import numpy as np
     import torch
@@ -189,7 +256,7 @@ def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, c
     owned = isinstance(backend, str)  # made here, so closed here
     if owned:
         check_backend(backend, address)
-    out = prepare_out(out)
+    out = prepare_out(out, overwrite)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # many small forward passes: one thread is fastest
     try:
