@@ -187,10 +187,13 @@ class EvaluationSchedule:
     >>> config = LearnerConfig(eval_every=100, eval_episodes=2)
     >>> schedule = EvaluationSchedule(config, time.perf_counter())
     >>> result = LearnerResult(None, config)
+    >>> def push_left(obs):  # the pole falls at once: never solved
+    ...     return np.zeros(len(obs), dtype=int)
     >>> for steps in (50, 100, 150, 200):
     ...     result.env_steps = steps
-    ...     stop = schedule.after(result, lambda: lambda obs: np.zeros(len(obs), dtype=int), steps)
-    >>> [row["env_steps"] for row in result.evaluations], stop  # at 100 and 200; never solved by falling over
+    ...     stop = schedule.after(result, lambda: push_left, steps)
+    >>> # evaluated at 100 and 200 steps
+    >>> [row["env_steps"] for row in result.evaluations], stop
     ([100, 200], False)
     >>> schedule.close(result)
     """
