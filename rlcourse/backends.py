@@ -45,10 +45,41 @@ from rlcourse.validation import check_positive
 from rlcourse.games import make_game
 
 __all__ = ["BACKENDS", "Backend", "LocalBackend", "RayBackend", "SelfPlayWorker", "check_backend", "make_backend",
-           "init_ray", "ScalingProjection"]
+           "init_ray", "local_processes", "MAX_PROCESSES", "ScalingProjection"]
 
 #: The names of ``--backend``.
 BACKENDS = ("local", "ray")
+
+#: The environment variable that caps the processes of a local pool (self-play's and a sweep's).
+MAX_PROCESSES = "RLCOURSE_MAX_PROCESSES"
+
+
+def local_processes(workers: int, environ=None) -> int:
+    """How many processes a local pool of ``workers`` workers starts: ``workers``, at most the whole number in
+    the environment variable ``RLCOURSE_MAX_PROCESSES`` (:data:`MAX_PROCESSES`) where it is set.
+
+    The test command runs two chapters side by side, one per core, and sets it to 1 in their kernels, so that
+    a chapter's ``workers=2`` does not start two more processes on a core another chapter is using. Nothing
+    else changes: every chunk of games and every run of a sweep is seeded by its own seed, so the results are
+    the same for any number of processes. ``environ`` is the environment to read (default ``os.environ``).
+
+    >>> capped = {"RLCOURSE_MAX_PROCESSES": "1"}
+    >>> local_processes(2, {}), local_processes(2, capped)
+    (2, 1)
+    >>> try:
+    ...     local_processes(2, {"RLCOURSE_MAX_PROCESSES": "two"})
+    ... except ConfigError as error:
+    ...     print(str(error).split(":")[0])
+    RLCOURSE_MAX_PROCESSES must be a positive whole number, got 'two'
+    """
+    workers = check_positive("workers", workers)
+    text = (os.environ if environ is None else environ).get(MAX_PROCESSES, "").strip()
+    if not text:
+        return workers
+    if not text.isdigit() or int(text) < 1:
+        raise ConfigError(f"{MAX_PROCESSES} must be a positive whole number, got {text!r}: set it to 1 or more, "
+                          f"or unset it")
+    return min(workers, int(text))
 
 
 def _play_chunk(game_name: str, net_kwargs: dict, state_dict: dict, n_games: int, play: dict, seed: int):
@@ -103,7 +134,8 @@ class Backend(abc.ABC):
 
 
 class LocalBackend(Backend):
-    """Self-play on this machine: in the calling process (``workers=1``) or in ``workers`` ``spawn`` processes.
+    """Self-play on this machine: in the calling process (``workers=1``) or in ``workers`` ``spawn`` processes
+    (at most :data:`MAX_PROCESSES` where that is set: :func:`local_processes`).
 
     A script that uses more than one worker needs the usual ``if __name__ == "__main__":`` guard.
     """
@@ -118,13 +150,14 @@ class LocalBackend(Backend):
         """The examples of each chunk ``(n_games, seed)`` of ``chunks``, in order, played by ``net``."""
         state_dict = {k: v.clone() for k, v in net.state_dict().items()}
         args = [(game_name, net.kwargs, state_dict, n, play, seed) for n, seed in chunks]
-        if self.workers == 1:
+        processes = local_processes(self.workers)
+        if processes == 1:
             return [_play_chunk(*a) for a in args]
         if self._pool is None:
             import concurrent.futures
             import multiprocessing
 
-            self._pool = concurrent.futures.ProcessPoolExecutor(self.workers,
+            self._pool = concurrent.futures.ProcessPoolExecutor(processes,
                                                                 mp_context=multiprocessing.get_context("spawn"))
         return list(self._pool.map(_play_chunk, *zip(*args)))
 

@@ -73,7 +73,7 @@ import tempfile
 import typing
 
 from rlcourse.errors import ConfigError, TrainingInterrupted
-from rlcourse.backends import check_backend
+from rlcourse.backends import check_backend, local_processes
 from rlcourse.files import write_atomic, write_csv
 from rlcourse.learner import field_types, learner
 from rlcourse.validation import check_env_id, check_positive
@@ -599,14 +599,14 @@ def _sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None, out,
     try:
         if backend == "ray":
             _sweep_on_ray(algo, env_id, todo, address, finish)
-        elif workers == 1:
+        elif local_processes(workers) == 1:
             for index, name, folder, setting, seed in todo:
                 finish(index, name, folder, _run(algo, env_id, seed, setting, str(out / folder)))
         else:
             import concurrent.futures
             import multiprocessing
 
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) \
+            with concurrent.futures.ProcessPoolExecutor(local_processes(workers), mp_context=multiprocessing.get_context("spawn")) \
                     as pool:
                 futures = {pool.submit(_run, algo, env_id, seed, setting, str(out / folder)): (i, name, folder)
                            for i, name, folder, setting, seed in todo}

@@ -23,6 +23,8 @@ def play(moves):
 
 @pytest.fixture(scope="module")
 def trained():
+    """A policy and a value network trained for long enough to be judged (tens of seconds): the tests that use
+    it are slow, outside the fast loop."""
     config = alphago.Config(seed=0, iterations=200, games_per_iteration=64, value_games=4000, value_steps=800)
     result = alphago.train(config)
     return config, result
@@ -56,6 +58,7 @@ def test_value_targets_take_the_outcome_from_the_movers_view():
     assert one.shape == (1, 2, 3, 3) and z_one[0] in (1.0, -1.0)
 
 
+@pytest.mark.slow
 def test_reinforce_against_the_pool_beats_the_untrained_network(trained):
     config, result = trained
     untrained = alphago.PolicyPlayer(alphago.make_net(GAME, config, config.seed))
@@ -66,6 +69,7 @@ def test_reinforce_against_the_pool_beats_the_untrained_network(trained):
     assert [row["pool_size"] for row in result.iterations][config.snapshot_every - 1] == 2
 
 
+@pytest.mark.slow
 def test_the_value_network_beats_the_best_constant_on_fresh_games(trained):
     config, result = trained
     games = alphago.play_policy_games(GAME, result.policy_net, [result.policy_net] * 400, np.random.default_rng(5))
@@ -76,6 +80,7 @@ def test_the_value_network_beats_the_best_constant_on_fresh_games(trained):
     assert result.value_losses[-1]["test_mse"] < result.value_losses[0]["test_mse"]
 
 
+@pytest.mark.slow
 def test_mixed_estimator_is_the_stated_mix(trained):
     _, result = trained
     s = play([4, 0])
@@ -94,6 +99,7 @@ def test_mixed_estimator_is_the_stated_mix(trained):
     assert hot.max() <= priors.max() + 1e-9 and hot.sum() == pytest.approx(1.0)  # a flatter prior
 
 
+@pytest.mark.slow
 def test_the_search_takes_a_win_in_one(trained):
     _, result = trained
     s = play([0, 3, 1, 4])  # X to move wins at 2
@@ -119,9 +125,9 @@ def test_bad_configs_are_refused(kwargs, match):
         alphago.Config(**kwargs)
 
 
-def test_bad_mix_is_refused(trained):
-    _, result = trained
+def test_bad_mix_is_refused():
+    policy, value = (alphago.make_net(GAME, alphago.Config(), seed) for seed in (0, 1))  # refused before any use
     with pytest.raises(ConfigError, match="mix"):
-        alphago.MixedEstimator(GAME, result.policy_net, result.value_net, mix=1.5)
+        alphago.MixedEstimator(GAME, policy, value, mix=1.5)
     with pytest.raises(ConfigError, match="prior_temperature must be a positive, finite number"):
-        alphago.MixedEstimator(GAME, result.policy_net, result.value_net, prior_temperature=0.0)
+        alphago.MixedEstimator(GAME, policy, value, prior_temperature=0.0)

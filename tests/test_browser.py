@@ -62,8 +62,9 @@ def build_is_fresh() -> bool:
 
 
 @pytest.fixture(scope="module")
-def site():
-    """The built book served on localhost: yields its base URL."""
+def site(executed_chapters):
+    """The built book served on localhost: yields its base URL. Built after the run's chapters have finished
+    (``executed_chapters``, in ``conftest.py``), from their outputs in the execution cache."""
     if "RLCOURSE_BOOK_HTML" not in os.environ and not build_is_fresh():
         # The jupyter-book script of this environment (the package has no ``python -m`` entry point).
         jupyter_book = pathlib.Path(sys.executable).with_name("jupyter-book")

@@ -12,7 +12,8 @@ ones (argparse keeps the last), numbers are drawn small, and the AlphaZero prese
 arena searches are shrunk for the duration of the test (the code paths are the real ones).
 
 The number of cases is ``RLCOURSE_FUZZ_CASES`` (default 120, which keeps the test command
-within its budget); the cases are the same on every run unless ``RLCOURSE_FUZZ_RANDOM=1``.
+within its budget; about a minute, so the test is slow: the fast loop's command-line checks are
+``tests/test_cli.py``); the cases are the same on every run unless ``RLCOURSE_FUZZ_RANDOM=1``.
 ``benchmarks/RESULTS.md`` records a long run.
 """
 
@@ -161,6 +162,7 @@ def run(argv: list[str], lines: list[str]) -> tuple[int, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
+@pytest.mark.slow
 @FUZZ
 @given(argv=commands, lines=stdin)
 def test_every_input_succeeds_or_gets_one_error_line(scratch, argv, lines):
