@@ -7,7 +7,7 @@ import math
 import pytest
 
 from rlcourse import alphazero
-from rlcourse.backends import Backend, LocalBackend, RayBackend, ScalingProjection, make_backend
+from rlcourse.backends import Backend, LocalBackend, RayBackend, ScalingProjection, local_processes, make_backend
 from rlcourse.errors import ConfigError
 from rlcourse.games import make_game
 
@@ -61,6 +61,35 @@ def test_a_with_block_shuts_the_local_process_pool_down():
         assert len(chunks) == 2 and processes and all(p.is_alive() for p in processes)
     assert backend._pool is None and not any(p.is_alive() for p in processes)
     backend.close()  # closing twice does no harm
+
+
+def test_the_process_cap_keeps_self_play_in_this_process_with_the_same_games(monkeypatch):
+    """``RLCOURSE_MAX_PROCESSES=1`` (what the test command gives each chapter's kernel) plays a two-worker
+    backend's chunks here, without a pool, and the chunks are those of one worker."""
+    config = alphazero.Config(games_per_iteration=2, games_per_chunk=1, simulations=2)
+    net = alphazero.make_net(make_game("tictactoe"), config)
+    play = alphazero.self_play_settings(config)
+    with LocalBackend(workers=1) as backend:
+        one = backend.self_play("tictactoe", net, [(1, 3), (1, 4)], play)
+    monkeypatch.setenv("RLCOURSE_MAX_PROCESSES", "1")
+    with LocalBackend(workers=2) as backend:
+        capped = backend.self_play("tictactoe", net, [(1, 3), (1, 4)], play)
+        assert backend._pool is None and backend.workers == 2
+    assert len(capped) == len(one) == 2
+    for a, b in zip(one, capped):
+        for x, y in zip(a, b):
+            assert (x == y).all()
+
+
+@pytest.mark.parametrize("text, expected", [("", 3), ("  ", 3), ("1", 1), ("2", 2), ("8", 3)])
+def test_the_process_cap_is_a_maximum(text, expected):
+    assert local_processes(3, {"RLCOURSE_MAX_PROCESSES": text}) == expected
+
+
+@pytest.mark.parametrize("text", ["0", "-1", "1.5", "two", "1e3"])
+def test_a_bad_process_cap_is_refused_in_one_line_naming_the_variable(text):
+    with pytest.raises(ConfigError, match=r"RLCOURSE_MAX_PROCESSES must be a positive whole number, got .*unset it"):
+        local_processes(2, {"RLCOURSE_MAX_PROCESSES": text})
 
 
 def naive_iteration_seconds(games, game_seconds, learner_seconds, workers):
