@@ -53,8 +53,8 @@ EXECUTION_CACHE = ROOT / "_build" / ".jupyter_cache"
 FINISHED = BUILD / "finished"
 """Under xdist, ``FINISHED / RUN_ID / NAME``: chapter ``NAME`` of this run has finished (all its cells run)."""
 
-#: The chapters first and the heaviest first (seconds per chapter, measured; a chapter not listed comes after
-#: these), so that the two workers end together; only the order of the run depends on it.
+#: The chapters, heaviest first (by their measured times), so that the two workers end together; only the order
+#: of the run depends on it. Every chapter is listed (tests/test_conftest.py); one left out would run last.
 CHAPTER_ORDER = ("selfplay", "ppo", "connect_four", "value_based", "reinforce", "actor_critic", "mc_td",
                  "function_approximation", "mcts", "concepts", "bandits", "mdp", "scaling")
 

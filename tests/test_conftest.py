@@ -31,3 +31,23 @@ def test_every_slow_doctest_is_a_docstring_with_examples():
             assert node is not None, f"{node_id}: {path} has no {part}"
         examples = doctest.DocTestParser().get_examples(ast.get_docstring(node) or "")
         assert examples, f"{node_id}: the docstring has no >>> example"
+
+
+def chapter_order() -> tuple:
+    """``CHAPTER_ORDER`` as conftest.py writes it."""
+    tree = ast.parse((ROOT / "conftest.py").read_text(encoding="utf-8"))
+    for node in tree.body:
+        target = getattr(node, "target", None) or (node.targets[0] if isinstance(node, ast.Assign) else None)
+        if getattr(target, "id", None) == "CHAPTER_ORDER":
+            return ast.literal_eval(node.value)
+    raise AssertionError("conftest.py defines no CHAPTER_ORDER")
+
+
+def test_the_chapter_order_lists_every_chapter_once():
+    """The order in which the two workers take the chapters (heaviest first): a new or renamed chapter left out
+    would run after the others, where a heavy one keeps one worker busy while the other has nothing to do."""
+    order = chapter_order()
+    chapters = sorted(p.stem for p in (ROOT / "book").glob("*.md")
+                      if "jupytext:" in p.read_text(encoding="utf-8")[:400])
+    assert sorted(order) == chapters, ("add each chapter to conftest.py's CHAPTER_ORDER, by its measured time",
+                                       sorted(set(chapters) - set(order)), sorted(set(order) - set(chapters)))
