@@ -485,7 +485,8 @@ def sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None = None
     folder is named by its change (``default`` for none), so two variants may not make the same change, and a
     field is either swept in ``settings`` or changed by variants, not both.
 
-    ``backend`` is ``local`` (``workers`` processes; 1: in this process) or ``ray`` (tasks on the Ray cluster
+    ``backend`` is ``local`` (``workers`` processes, at most ``RLCOURSE_MAX_PROCESSES`` where that is set:
+    :func:`rlcourse.backends.local_processes`; 1: in this process) or ``ray`` (tasks on the Ray cluster
     at ``address``, or on a new Ray instance on this machine). Runs finished by an earlier call are skipped. On
     Ctrl-C, the finished runs and their tables are kept and
     :class:`~rlcourse.errors.TrainingInterrupted` says how many.
