@@ -53,8 +53,9 @@ from rlcourse.errors import BackendError, ConfigError
 from rlcourse.validation import check_positive
 from rlcourse.games import make_game
 
-__all__ = ["BACKENDS", "MAX_RESTARTS", "Backend", "LocalBackend", "RayBackend", "SelfPlayWorker", "check_backend",
-           "make_backend", "map_unordered", "process_pool", "init_ray", "ScalingProjection"]
+__all__ = ["BACKENDS", "MAX_RESTARTS", "MAX_PROCESSES", "Backend", "LocalBackend", "RayBackend",
+           "SelfPlayWorker", "check_backend", "make_backend", "map_unordered", "process_pool",
+           "local_processes", "init_ray", "ScalingProjection"]
 
 #: The names of ``--backend``.
 BACKENDS = ("local", "ray")
@@ -101,7 +102,8 @@ def map_unordered(fn, jobs, workers: int = 1, backend: str = "local", address: s
     whatever order they end: ``index`` is the job's place in ``jobs``, ``error`` the exception it raised (or
     None, and then ``result`` is its return value).
 
-    Where the jobs run: in this process, one after another (``backend="local"``, ``workers=1``, no ``pool``);
+    Where the jobs run: in this process, one after another (``backend="local"``, ``workers=1`` or
+    ``RLCOURSE_MAX_PROCESSES=1``, no ``pool``: :func:`local_processes`);
     in ``pool`` (a :func:`process_pool`, which the caller keeps and closes) or a new pool of ``workers``
     ``spawn`` processes (``fn`` must then be a module-level function); or as Ray tasks of one CPU each
     (``backend="ray"``, on the cluster at ``address`` or on a new Ray instance on this machine). A job whose
@@ -119,7 +121,8 @@ def map_unordered(fn, jobs, workers: int = 1, backend: str = "local", address: s
     if backend == "ray":
         yield from _map_on_ray(fn, jobs, address)
         return
-    if pool is None and check_positive("workers", workers) == 1:
+    workers = local_processes(workers)  # at most RLCOURSE_MAX_PROCESSES, where that is set
+    if pool is None and workers == 1:
         for index, job in enumerate(jobs):
             try:
                 result = fn(*job)
@@ -185,6 +188,38 @@ def _map_on_ray(fn, jobs: list[tuple], address: str | None):
             ray.shutdown()
 
 
+#: The environment variable that caps the processes of a local pool (self-play's and a sweep's).
+MAX_PROCESSES = "RLCOURSE_MAX_PROCESSES"
+
+
+def local_processes(workers: int, environ=None) -> int:
+    """How many processes a local pool of ``workers`` workers starts: ``workers``, at most the whole number in
+    the environment variable ``RLCOURSE_MAX_PROCESSES`` (:data:`MAX_PROCESSES`) where it is set.
+
+    The test command runs two chapters side by side, one per core, and sets it to 1 in their kernels, so that
+    a chapter's ``workers=2`` does not start two more processes on a core another chapter is using. Nothing
+    else changes: every chunk of games and every run of a sweep is seeded by its own seed, so the results are
+    the same for any number of processes. ``environ`` is the environment to read (default ``os.environ``).
+
+    >>> capped = {"RLCOURSE_MAX_PROCESSES": "1"}
+    >>> local_processes(2, {}), local_processes(2, capped)
+    (2, 1)
+    >>> try:
+    ...     local_processes(2, {"RLCOURSE_MAX_PROCESSES": "two"})
+    ... except ConfigError as error:
+    ...     print(str(error).split(":")[0])
+    RLCOURSE_MAX_PROCESSES must be a positive whole number, got 'two'
+    """
+    workers = check_positive("workers", workers)
+    text = (os.environ if environ is None else environ).get(MAX_PROCESSES, "").strip()
+    if not text:
+        return workers
+    if not text.isdigit() or int(text) < 1:
+        raise ConfigError(f"{MAX_PROCESSES} must be a positive whole number, got {text!r}: set it to 1 or more, "
+                          f"or unset it")
+    return min(workers, int(text))
+
+
 def _play_chunk(game_name: str, net_kwargs: dict, state_dict: dict, n_games: int, play: dict, seed: int):
     """One chunk from a network's shape and weights (a module-level function, so that a process pool can run it)."""
     from rlcourse.nets import PolicyValueNet  # torch: imported where a chunk runs, not with this module
@@ -237,7 +272,8 @@ class Backend(abc.ABC):
 
 
 class LocalBackend(Backend):
-    """Self-play on this machine: in the calling process (``workers=1``) or in ``workers`` ``spawn`` processes.
+    """Self-play on this machine: in the calling process (``workers=1``) or in ``workers`` ``spawn`` processes
+    (at most :data:`MAX_PROCESSES` where that is set: :func:`local_processes`).
 
     A script that uses more than one worker needs the usual ``if __name__ == "__main__":`` guard.
     """
@@ -255,8 +291,9 @@ class LocalBackend(Backend):
         stopped: the iteration cannot finish, and the caller keeps the last finished one."""
         state_dict = {k: v.clone() for k, v in net.state_dict().items()}
         args = [(game_name, net.kwargs, state_dict, n, play, seed) for n, seed in chunks]
-        if self.workers > 1 and self._pool is None:
-            self._pool = process_pool(self.workers)  # kept from one iteration to the next
+        processes = local_processes(self.workers)  # at most RLCOURSE_MAX_PROCESSES, where that is set
+        if processes > 1 and self._pool is None:
+            self._pool = process_pool(processes)  # kept from one iteration to the next
         results: list = [None] * len(args)
         try:
             for index, examples, error in map_unordered(_play_chunk, args, pool=self._pool):
