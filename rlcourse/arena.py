@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlcourse.errors import ConfigError, IllegalMoveError
+from rlcourse.errors import ConfigError, IllegalMoveError, shown
 from rlcourse.games import Game, opening_position, random_openings
 from rlcourse.games.openings import check_plies
 from rlcourse.mcts import MCTSPlayer
@@ -60,6 +60,12 @@ class RandomPlayer:
         return int(rng.choice(game.legal_actions(state)))
 
 
+MAX_DEPTH = 42
+"""The deepest alpha-beta search a player spec asks for: a Connect Four game has at most 42 moves."""
+MAX_SIMULATIONS = 1_000_000
+"""The most simulations per move a player spec (or ``--simulations``) asks for: minutes a move already."""
+
+
 def make_player(spec: str, game: Game | None = None, simulations: int | None = None):
     """A player from its command-line name: ``random``, ``minimax``, ``alphabeta:DEPTH``, ``mcts:SIMULATIONS``,
     ``alphazero`` (the agent shipped with the package for ``game``) or the path of a checkpoint
@@ -76,7 +82,9 @@ def make_player(spec: str, game: Game | None = None, simulations: int | None = N
         from rlcourse.puct import AlphaZeroPlayer
 
         if game is None:
-            raise ConfigError(f"the player {spec!r} needs the game it plays")
+            raise ConfigError(f"the player {shown(spec)} needs the game it plays")
+        if simulations is not None and not 1 <= simulations <= MAX_SIMULATIONS:
+            raise ConfigError(f"simulations must be from 1 to {MAX_SIMULATIONS}, got {shown(simulations)}")
         net, checkpoint = load_policy(shipped_agent(game.name) if spec == "alphazero" else spec, env_id=game.name)
         return AlphaZeroPlayer.as_trained(net, checkpoint.get("config"), simulations or ARENA_SIMULATIONS[game.name],
                                           name=spec)
@@ -88,11 +96,12 @@ def make_player(spec: str, game: Game | None = None, simulations: int | None = N
                               f"use alphabeta:DEPTH for {game.name}")
         return MinimaxPlayer()
     if name in ("alphabeta", "mcts"):
-        if not (arg.isascii() and arg.isdigit()) or int(arg) < 1:
-            raise ConfigError(f"{name} needs a positive whole number after the colon, e.g. "
-                              f"{name}:{4 if name == 'alphabeta' else 200}; got {spec!r}")
+        most = MAX_DEPTH if name == "alphabeta" else MAX_SIMULATIONS
+        if not (arg.isascii() and arg.isdigit() and len(arg) <= len(str(most))) or not 1 <= int(arg) <= most:
+            raise ConfigError(f"{name} needs a whole number from 1 to {most} after the colon, e.g. "
+                              f"{name}:{4 if name == 'alphabeta' else 200}; got {shown(spec)}")
         return AlphaBetaPlayer(int(arg)) if name == "alphabeta" else MCTSPlayer(int(arg))
-    raise ConfigError(f"unknown player {spec!r}; use random, minimax, alphabeta:DEPTH, mcts:SIMULATIONS, "
+    raise ConfigError(f"unknown player {shown(spec)}; use random, minimax, alphabeta:DEPTH, mcts:SIMULATIONS, "
                       f"alphazero or the path of a checkpoint (.safetensors)")
 
 
@@ -288,16 +297,22 @@ class ArenaResult:
 
 
 def arena(game: Game, player_a, player_b, games: int, seed: int = 0, random_plies: int = 0,
-          openings: Sequence[Sequence[int]] | None = None) -> ArenaResult:
+          openings: Sequence[Sequence[int]] | None = None, progress: bool = False) -> ArenaResult:
     """Play ``games`` games of A against B (see :func:`match_schedule` for who plays X from which opening).
 
     Without openings, A plays X in the even-numbered games from the empty board. With
     ``random_plies=N`` (or an explicit list of ``openings``, cycled), games ``2k`` and
     ``2k + 1`` start from opening ``k``, A as X then as O. Everything is drawn from
-    ``np.random.default_rng(seed)``: the openings first, then the players' moves.
+    ``np.random.default_rng(seed)``: the openings first, then the players' moves. ``progress`` shows a
+    progress bar of the games on stderr.
     """
     rng = np.random.default_rng(seed)
     schedule = match_schedule(game, games, rng, random_plies, openings)
+    if progress:
+        from tqdm.auto import tqdm  # only when asked: the arena imports no more than NumPy
+
+        schedule = tqdm(schedule, desc=f"{getattr(player_a, 'name', 'A')} vs {getattr(player_b, 'name', 'B')}",
+                        unit="game")
     outcomes = [play_game(game, player_a, player_b, rng, opening) if a_first
                 else -play_game(game, player_b, player_a, rng, opening) for opening, a_first in schedule]
     return ArenaResult.from_outcomes(outcomes)

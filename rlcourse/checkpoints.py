@@ -45,6 +45,8 @@ FORMAT_VERSION = 2
 """Version 1 was a ``torch.save`` pickle (rlcourse before safetensors); this version does not read it."""
 SUFFIX = ".safetensors"
 """The file name ending of checkpoints that ``rlcourse train`` writes."""
+MAX_RECORD = 1_000_000
+"""The longest record read (characters of JSON); ours are a few kilobytes."""
 _RECORD = {"algo": str, "env_id": str, "policy_class": str, "policy_kwargs": dict, "config": dict, "extra": dict}
 """The keys of a checkpoint's record and their JSON types."""
 
@@ -104,9 +106,13 @@ def load(path, env_id: str | None = None) -> dict:
     if header.get("format_version") != str(FORMAT_VERSION):
         raise CheckpointError(f"{name} has checkpoint format {header.get('format_version')}; this rlcourse "
                               f"{__version__} reads format {FORMAT_VERSION}")
+    text = header.get("record", "")
+    if len(text) > MAX_RECORD:
+        raise CheckpointError(f"{name} is a damaged rlcourse checkpoint: its record is {len(text)} characters "
+                              f"long, more than the {MAX_RECORD} read")
     try:
-        record = json.loads(header.get("record", ""))
-    except ValueError:
+        record = json.loads(text)
+    except (ValueError, RecursionError):  # not JSON, or nested deeper than Python's stack
         record = None
     missing = [k for k, kind in _RECORD.items() if not isinstance((record or {}).get(k), kind)]
     if not isinstance(record, dict) or missing:
@@ -137,14 +143,30 @@ def load_policy(path, env_id: str | None = None) -> tuple[torch.nn.Module, dict]
     if cls is None:
         raise CheckpointError(f"{str(path)!r} holds a {payload['policy_class']!r}, which this rlcourse cannot "
                               f"rebuild (known: {', '.join(known)})")
+    tensors = payload["state_dict"]
     try:
-        policy = cls(**payload["policy_kwargs"])
-        policy.load_state_dict(payload["state_dict"])
-    except (TypeError, KeyError, RuntimeError, ValueError) as err:  # ConfigError is a ValueError
-        reason = (str(err).splitlines() or [type(err).__name__])[0]
+        with torch.device("meta"):  # nothing allocated: the record's sizes cannot ask for more than the file holds
+            policy = cls(**payload["policy_kwargs"])
+        expected = {k: (tuple(v.shape), v.dtype) for k, v in policy.state_dict().items()}
+        found = {k: (tuple(v.shape), v.dtype) for k, v in tensors.items()}
+        if expected != found:
+            wrong = sorted(set(expected) ^ set(found)) or sorted(k for k in expected if expected[k] != found[k])
+            raise ValueError(f"its tensors do not have the shapes its record gives (first: {wrong[0][:60]!r})")
+        policy.load_state_dict(tensors, assign=True)
+        if _holds_meta(policy):  # state the file does not hold (none of ours has any): build it for real
+            policy = cls(**payload["policy_kwargs"])
+            policy.load_state_dict(tensors)
+    except (TypeError, KeyError, RuntimeError, ValueError, OverflowError, RecursionError) as err:
+        reason = (str(err).splitlines() or [type(err).__name__])[0][:200]  # ConfigError is a ValueError
         raise CheckpointError(f"{str(path)!r} does not match a {cls.__name__}: {reason}") from None
     policy.eval()
     return policy, payload
+
+
+def _holds_meta(module: torch.nn.Module) -> bool:
+    """Whether a tensor of ``module`` (a parameter, a buffer or a plain attribute) is still on the meta device."""
+    return any(isinstance(v, torch.Tensor) and v.is_meta
+               for m in module.modules() for v in (*vars(m).values(), *m.parameters(False), *m.buffers(False)))
 
 
 def shipped_agent(game_name: str) -> pathlib.Path:

@@ -131,29 +131,57 @@ class Evaluator:
         self.env_id, self.episodes = env_id, check_positive("episodes", episodes)
         self.envs = make_vec_env(env_id, self.episodes, seed=seed)
 
-    def __call__(self, act: Callable[[np.ndarray], np.ndarray]) -> EvalResult:
-        """Play one episode per copy with ``act`` (a batch of observations to a batch of actions)."""
+    def __call__(self, act: Callable[[np.ndarray], np.ndarray],
+                 finished: Callable[[int], object] | None = None) -> EvalResult:
+        """Play one episode per copy with ``act`` (a batch of observations to a batch of actions);
+        ``finished(n)``, if given, is called when ``n`` more episodes have ended (a progress bar's update)."""
         obs, _ = self.envs.reset()
         returns = np.zeros(self.episodes)
         done = np.zeros(self.episodes, dtype=bool)
         while not done.all():
             obs, reward, terminated, truncated, _ = self.envs.step(act(obs))
             returns += np.where(done, 0.0, reward)
-            done |= terminated | truncated
+            ended = (terminated | truncated) & ~done
+            done |= ended
+            if finished is not None and ended.any():
+                finished(int(ended.sum()))
         return EvalResult(returns)
 
     def close(self) -> None:
         self.envs.close()
 
 
+EVAL_BATCH = 100
+"""The most env copies :func:`evaluate` makes at once; more episodes are played in batches of this many."""
+
+
 def evaluate(act: Callable[[np.ndarray], np.ndarray], env_id: str, episodes: int = 20,
-             seed: int = EVAL_SEED_OFFSET) -> EvalResult:
-    """One evaluation of ``episodes`` fresh episodes; see :class:`Evaluator`."""
-    evaluator = Evaluator(env_id, episodes, seed)
+             seed: int = EVAL_SEED_OFFSET, progress: bool = False) -> EvalResult:
+    """One evaluation of ``episodes`` fresh episodes; see :class:`Evaluator`.
+
+    At most :data:`EVAL_BATCH` env copies exist at once: more episodes are played in batches on the same
+    copies (each batch continues their random stream; the last batch's surplus episodes are dropped), so
+    ``episodes`` up to :data:`EVAL_BATCH` give the same returns as one :class:`Evaluator`. ``progress`` shows
+    a progress bar of the episodes on stderr.
+    """
+    episodes = check_positive("episodes", episodes)
+    evaluator = Evaluator(env_id, min(episodes, EVAL_BATCH), seed)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=episodes, desc=f"evaluate {env_id}", unit="episode")
     try:
-        return evaluator(act)
+        returns: list[np.ndarray] = []
+        while sum(map(len, returns)) < episodes:
+            left = episodes - sum(map(len, returns))
+            batch = evaluator(act, None if bar is None else lambda n: bar.update(min(n, episodes - bar.n)))
+            returns.append(batch.returns[:left])
+        return EvalResult(np.concatenate(returns))
     finally:
         evaluator.close()
+        if bar is not None:
+            bar.close()
 
 
 def record_evaluation(result, evaluator: Evaluator, act: Callable[[np.ndarray], np.ndarray], start: float,

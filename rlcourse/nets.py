@@ -30,11 +30,27 @@ import torch
 from torch import nn
 
 from rlcourse.errors import ConfigError
-from rlcourse.validation import check_hidden
+from rlcourse.validation import MAX_LAYERS, check_hidden, check_memory, check_non_negative, check_positive
 from rlcourse.returns import merge_moments
 
 __all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "gsde_std", "gsde_noise",
            "QNetwork", "PolicyValueNet", "denormals_flushed"]
+
+
+BYTES_PER_PARAMETER = 16
+"""What training costs per parameter: float32 weights, their gradients, and Adam's two moments."""
+
+
+def check_network_memory(parameters: int, fix: str) -> int:
+    """Refuse a network of ``parameters`` weights whose training (:data:`BYTES_PER_PARAMETER` each) needs more
+    than half the memory free now (:func:`rlcourse.validation.check_memory`), before anything is allocated.
+
+    >>> check_network_memory(10**12, "use smaller hidden sizes")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    rlcourse.errors.ConfigError: a network of 1000000000000 parameters needs 16000.0 GB, more than half ...
+    """
+    check_memory(f"a network of {parameters} parameters", parameters * BYTES_PER_PARAMETER, fix)
+    return parameters
 
 
 def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.Tanh) -> nn.Sequential:
@@ -48,7 +64,13 @@ def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.Tanh) -> nn.Seque
       (3): Tanh()
       (4): Linear(in_features=16, out_features=2, bias=True)
     )
+
+    The network must fit in memory (:func:`check_network_memory`), so that ``--hidden 1000000,1000000`` is a
+    one-line error rather than an allocator's failure.
     """
+    sizes = [check_positive("a layer size", n) for n in sizes]
+    check_network_memory(sum((n_in + 1) * n_out for n_in, n_out in zip(sizes[:-1], sizes[1:])),
+                         "use smaller hidden sizes (--hidden)")
     layers: list[nn.Module] = []
     for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
         layers.append(nn.Linear(n_in, n_out))
@@ -501,6 +523,16 @@ class PolicyValueNet(nn.Module):
 
     def __init__(self, rows: int, cols: int, n_actions: int, channels: int = 64, blocks: int = 3):
         super().__init__()
+        rows, cols, n_actions, channels = (check_positive(name, value) for name, value in
+                                           (("rows", rows), ("cols", cols), ("n_actions", n_actions),
+                                            ("channels", channels)))
+        blocks = check_non_negative("blocks", blocks)
+        if blocks > MAX_LAYERS:
+            raise ConfigError(f"blocks must be at most {MAX_LAYERS}, got {blocks}")
+        cells = rows * cols
+        check_network_memory((2 * 9 + 1) * channels + blocks * (9 * channels + 1) * channels
+                             + 2 * ((channels + 1) * 2) + (2 * cells + 1) * (n_actions + 64) + 65,
+                             "use fewer channels or blocks")
         self.rows, self.cols, self.n_actions, self.channels, self.blocks = rows, cols, n_actions, channels, blocks
         layers: list[nn.Module] = [nn.Conv2d(2, channels, 3, padding=1), nn.ReLU()]
         for _ in range(blocks):

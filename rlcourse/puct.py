@@ -29,6 +29,7 @@ from rlcourse.games import Game, opening_position, random_openings
 from rlcourse.games.base import State
 from rlcourse.mcts import MCTS, terminal_value
 from rlcourse.nets import PolicyValueNet, denormals_flushed
+from rlcourse.validation import check_flag, check_positive_finite
 
 __all__ = ["predict", "one_ply_tactics", "search_batch", "play_games", "self_play_chunk", "argmax_moves",
            "AlphaZeroPlayer"]
@@ -262,10 +263,15 @@ class AlphaZeroPlayer:
     def as_trained(cls, net: PolicyValueNet, config: object | None, simulations: int = 64,
                    name: str = "alphazero") -> AlphaZeroPlayer:
         """The player that searches as the run of ``config`` (a :class:`rlcourse.alphazero.Config`, or the dict a
-        checkpoint records; None for none) did in self-play: the same one-ply tactics, and its ``c_puct``."""
-        record = asdict(config) if is_dataclass(config) else dict(config or {})
-        return cls(net, simulations, record.get("c_puct", 1.5), name, bool(record.get("win_in_one", False)),
-                   bool(record.get("block_in_one", False)))
+        checkpoint records; None for none) did in self-play: the same one-ply tactics, and its ``c_puct``.
+
+        The values are checked as a config's are (a checkpoint is a file from anywhere): a ``c_puct`` that is
+        not a positive, finite number, or a tactic that is not True or False, is a
+        :class:`~rlcourse.errors.ConfigError`."""
+        record = asdict(config) if is_dataclass(config) else config if isinstance(config, dict) else {}
+        return cls(net, simulations, check_positive_finite("the checkpoint's c_puct", record.get("c_puct", 1.5)),
+                   name, check_flag("the checkpoint's win_in_one", record.get("win_in_one", False)),
+                   check_flag("the checkpoint's block_in_one", record.get("block_in_one", False)))
 
     def scores(self, game: Game, states: list[State], rng: np.random.Generator) -> np.ndarray:
         """What the player maximizes in each position, ``(B, n_actions)``: the root visit counts of its searches,

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlcourse.errors import ConfigError
+from rlcourse.validation import check_memory
 
 __all__ = ["ReplayBuffer", "Transitions"]
 
@@ -69,6 +70,9 @@ class ReplayBuffer:
             raise ConfigError(f"a replay buffer's capacity must be a positive whole number of steps, got "
                               f"{capacity!r}")
         self.capacity, self.obs_dim = int(capacity), int(obs_dim)
+        # two float32 observations, an int64 action, a float32 reward and two flags a transition
+        check_memory(f"a replay buffer of {self.capacity} transitions", self.capacity * (8 * self.obs_dim + 14),
+                     "lower buffer_size (--buffer-size)")
         self.obs = np.zeros((self.capacity, self.obs_dim), dtype=np.float32)
         self.next_obs = np.zeros((self.capacity, self.obs_dim), dtype=np.float32)
         self.actions = np.zeros(self.capacity, dtype=np.int64)

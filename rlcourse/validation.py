@@ -21,15 +21,16 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import os
 import typing
 from collections.abc import Sequence
 
 import numpy as np
 
 from rlcourse.envs import action_kind, check_env_id, check_env_spaces, discrete_actions, flat_observations
-from rlcourse.errors import ConfigError
+from rlcourse.errors import ConfigError, shown
 
-__all__ = ["is_number", "check_positive", "check_non_negative", "check_unit_interval", "check_step_size",
+__all__ = ["MAX_WHOLE", "MAX_LAYERS", "is_number", "check_positive", "check_seed", "check_memory", "available_memory", "check_non_negative", "check_unit_interval", "check_step_size",
            "check_learning_rate", "check_positive_finite", "check_finite", "check_coefficient", "check_max_grad_norm",
            "check_hidden", "check_flag", "check_choice", "field_types", "check_counts_and_flags",
            # from rlcourse.envs
@@ -52,15 +53,24 @@ def _is_whole(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
+MAX_WHOLE = 2**63 - 1
+"""The largest count or seed taken: what a 64-bit signed integer holds (torch's ``manual_seed`` and NumPy's
+int64 take no more)."""
+
+
+MAX_LAYERS = 100
+"""The most hidden layers (or residual blocks) a network may have; the course's have two to four."""
+
+
 def _refuse(name: str, what: str, value) -> ConfigError:
     """The one-line error: ``{name} must be {what}, got {value}``, saying so when the value is not a number."""
-    shown = value if is_number(value) else repr(value)
+    shown_ = shown(value)
     kind = "" if is_number(value) or value is None else f" (a {type(value).__name__}, not a number)"
-    return ConfigError(f"{name} must be {what}, got {shown}{kind}")
+    return ConfigError(f"{name} must be {what}, got {shown_}{kind}")
 
 
 def check_positive(name: str, value) -> int:
-    """``value`` must be a whole number >= 1 (a count); returns it as an ``int``.
+    """``value`` must be a whole number from 1 to :data:`MAX_WHOLE` (a count); returns it as an ``int``.
 
     >>> check_positive("epochs", np.int64(3))
     3
@@ -70,14 +80,63 @@ def check_positive(name: str, value) -> int:
     """
     if not _is_whole(value) or value < 1:
         raise _refuse(name, "a positive whole number", value)
+    if value > MAX_WHOLE:
+        raise _refuse(name, "a positive whole number below 2**63", value)
     return int(value)
 
 
 def check_non_negative(name: str, value) -> int:
-    """``value`` must be a whole number >= 0 (a seed, a count that may be 0); returns it as an ``int``."""
+    """``value`` must be a whole number from 0 to :data:`MAX_WHOLE` (a count that may be 0); returns it as an
+    ``int``."""
     if not _is_whole(value) or value < 0:
         raise _refuse(name, "a whole number, 0 or more", value)
+    if value > MAX_WHOLE:
+        raise _refuse(name, "a whole number below 2**63", value)
     return int(value)
+
+
+def check_seed(name: str, value) -> int:
+    """A seed: a whole number from 0 to :data:`MAX_WHOLE` (NumPy refuses negative seeds, and torch's
+    ``manual_seed`` overflows at 2**64); the one rule for seeds, a config's and the command line's.
+
+    >>> check_seed("seed", 2**63)
+    Traceback (most recent call last):
+    rlcourse.errors.ConfigError: seed must be a whole number from 0 to 2**63 - 1, got 9223372036854775808
+    """
+    if not _is_whole(value) or not 0 <= value <= MAX_WHOLE:
+        raise _refuse(name, "a whole number from 0 to 2**63 - 1", value)
+    return int(value)
+
+
+def available_memory() -> int:
+    """The bytes of memory this machine has free now (Linux's ``MemAvailable``; elsewhere the free pages, or
+    16 GiB if the system does not say)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 16 * 2**30
+
+
+def check_memory(what: str, nbytes: int, fix: str) -> int:
+    """Refuse ``what`` if its ``nbytes`` are more than half the memory free now (:func:`available_memory`), before
+    anything is allocated: the one-line error names the size, the bound and ``fix``; returns ``nbytes``.
+
+    >>> check_memory("a replay buffer", 10**18, "lower buffer_size")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    rlcourse.errors.ConfigError: a replay buffer needs 1000000000.0 GB, more than half the ... free; lower buffer_size
+    """
+    free = available_memory()
+    if nbytes > free / 2:
+        raise ConfigError(f"{what} needs {nbytes / 1e9:.1f} GB, more than half the {free / 1e9:.1f} GB this "
+                          f"machine has free; {fix}")
+    return nbytes
 
 
 def check_unit_interval(name: str, value) -> float:
@@ -172,11 +231,16 @@ def check_hidden(name: str, value: int | Sequence[int]) -> tuple[int, ...]:
     (64, 64)
     >>> check_hidden("hidden", (16, 0))
     Traceback (most recent call last):
-    rlcourse.errors.ConfigError: hidden sizes must be positive integers, got (16, 0)
+    rlcourse.errors.ConfigError: hidden sizes must be positive integers below 2**63, got (16, 0)
+
+    A size is at most :data:`MAX_WHOLE`, and there are at most :data:`MAX_LAYERS` of them; whether the network fits in memory is checked where it is built
+    (:func:`rlcourse.nets.mlp`).
     """
     sizes = (value,) if _is_whole(value) else tuple(value) if isinstance(value, (Sequence, np.ndarray)) else None
-    if not sizes or any(not _is_whole(h) or h <= 0 for h in sizes):
-        raise ConfigError(f"{name} sizes must be positive integers, got {value!r}")
+    if not sizes or any(not _is_whole(h) or not 0 < h <= MAX_WHOLE for h in sizes):
+        raise ConfigError(f"{name} sizes must be positive integers below 2**63, got {shown(value)}")
+    if len(sizes) > MAX_LAYERS:
+        raise ConfigError(f"{name} must be at most {MAX_LAYERS} layers, got {len(sizes)}")
     return tuple(int(h) for h in sizes)
 
 
@@ -223,7 +287,8 @@ def check_counts_and_flags(config, counts_from_zero: tuple[str, ...] = ("seed",)
     and write back the coerced values; the one check a config's ``__post_init__`` runs over all its fields."""
     for name, kind in field_types(type(config)).items():
         if kind is int:
-            check = check_non_negative if name in counts_from_zero else check_positive
+            check = (check_seed if name == "seed" else check_non_negative if name in counts_from_zero
+                     else check_positive)
             setattr(config, name, check(name, getattr(config, name)))
         elif kind is bool:
             setattr(config, name, check_flag(name, getattr(config, name)))
