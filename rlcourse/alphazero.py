@@ -46,7 +46,7 @@ import numpy as np
 import torch
 
 from rlcourse.arena import ARENA_SIMULATIONS, ArenaResult, match_schedule
-from rlcourse.backends import Backend, LocalBackend
+from rlcourse.backends import Backend, LocalBackend, remote_error
 from rlcourse.errors import ConfigError
 from rlcourse.games import Game, make_game
 from rlcourse.nets import PolicyValueNet, denormals_flushed
@@ -295,7 +295,12 @@ def train(config: Config, callback: Callable[[Result], None] | None = None,
             sizes = chunk_sizes(config)
             seeds = [int(x) for x in rng.integers(2**31, size=len(sizes))]
             played = time.perf_counter()
-            chunks = backend.self_play(config.game, best, list(zip(sizes, seeds)), play)
+            try:
+                chunks = backend.self_play(config.game, best, list(zip(sizes, seeds)), play)
+            except Exception as err:  # on Ray: pages of remote traceback, said in one line
+                if (remote := remote_error(err)) is None:
+                    raise
+                raise remote from None
             played = time.perf_counter() - played
             result.self_play_s += played
             window.append(tuple(np.concatenate(parts) for parts in zip(*chunks)))

@@ -37,15 +37,19 @@ from __future__ import annotations
 import abc
 import collections
 import dataclasses
+import ipaddress
 import os
+import re
+import socket
 import sys
+import threading
 
-from rlcourse.errors import ConfigError
+from rlcourse.errors import ConfigError, RemoteError, shown
 from rlcourse.validation import check_positive
 from rlcourse.games import make_game
 
 __all__ = ["BACKENDS", "Backend", "LocalBackend", "RayBackend", "SelfPlayWorker", "check_backend", "make_backend",
-           "init_ray", "ScalingProjection"]
+           "check_address", "is_loopback", "init_ray", "remote_error", "ScalingProjection"]
 
 #: The names of ``--backend``.
 BACKENDS = ("local", "ray")
@@ -134,13 +138,76 @@ class LocalBackend(Backend):
             self._pool = None
 
 
+_HOST = re.compile(r"^(?:\[[0-9a-fA-F:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]{0,251}[A-Za-z0-9])?)$")
+CONNECT_TIMEOUT_S = 60.0
+"""How long joining a Ray cluster may take before it ends in one line (``RLCOURSE_RAY_TIMEOUT`` overrides it)."""
+
+
+def check_address(address: str | None) -> str | None:
+    """The one check of a Ray ``--address``, for self-play and sweeps alike: ``auto`` (the cluster that ``ray
+    start`` started on this machine), ``HOST:PORT`` (its head, as ``ray start --head`` printed it) or
+    ``ray://HOST:PORT`` (Ray Client), a port from 1 to 65535; None is a new Ray instance on 127.0.0.1.
+    Anything else is a :class:`~rlcourse.errors.ConfigError`, before Ray is imported.
+
+    >>> check_address("127.0.0.1:6379"), check_address("ray://head.example:10001")
+    ('127.0.0.1:6379', 'ray://head.example:10001')
+    >>> check_address("local")  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    rlcourse.errors.ConfigError: --address must be auto, HOST:PORT or ray://HOST:PORT
+    (a Ray cluster you trust), got 'local'; leave --address out for a new Ray
+    instance on this machine
+    """
+    if address is None or address == "auto":
+        return address
+    host, port = _host_port(address)
+    if host is None:
+        raise ConfigError(f"--address must be auto, HOST:PORT or ray://HOST:PORT (a Ray cluster you trust), got "
+                          f"{shown(address)}; leave --address out for a new Ray instance on this machine")
+    return address
+
+
+def _host_port(address: str) -> tuple[str | None, int | None]:
+    """``(host, port)`` of ``HOST:PORT`` or ``ray://HOST:PORT``; ``(None, None)`` if it is neither."""
+    if not isinstance(address, str) or len(address) > 300:
+        return None, None
+    rest = address[len("ray://"):] if address.startswith("ray://") else address
+    host, sep, port = rest.rpartition(":")
+    if not sep or not _HOST.match(host) or not (port.isascii() and port.isdigit() and len(port) <= 5):
+        return None, None
+    if not 1 <= int(port) <= 65535:
+        return None, None
+    return host.strip("[]"), int(port)
+
+
+def is_loopback(address: str | None) -> bool:
+    """Whether ``address`` is this machine's loopback (``127.x.x.x``, ``::1``, ``localhost``), or None (a new
+    local instance): Ray must then run in its one-machine mode (:func:`_import_ray`), or it dials the machine's
+    network address instead and never reaches a head that listens on 127.0.0.1.
+
+    >>> is_loopback("127.0.0.1:6391"), is_loopback("localhost:6379"), is_loopback("10.0.0.1:6379")
+    (True, True, False)
+    """
+    if address is None:
+        return True
+    host, _ = _host_port(address)
+    if host is None:
+        return False
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
 def _import_ray(local: bool = False):
     """Ray, with its usage statistics off (nothing is sent anywhere); a clear error if it is not installed.
 
     With ``local``, and if Ray is not imported yet, Ray is put in its one-machine mode (the environment variable
     ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, read when Ray is imported): every Ray process then listens on
     127.0.0.1 only and names the node 127.0.0.1. Without it, Ray listens on every network interface, and
-    replaces the address 127.0.0.1 by the machine's address on its network.
+    replaces the address 127.0.0.1 by the machine's address on its network. Callers pass
+    ``local=is_loopback(address)``: a new instance, or a head on this machine's loopback.
     """
     os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
     if local and "ray" not in sys.modules:
@@ -153,22 +220,84 @@ def _import_ray(local: bool = False):
     return ray
 
 
-def init_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
-    """Connect to Ray: to the cluster at ``address`` (``ray start --head`` printed it), or, without one, to a new
-    Ray instance on this machine bound to 127.0.0.1, with no dashboard and no usage statistics.
+def _deadline() -> float:
+    text = os.environ.get("RLCOURSE_RAY_TIMEOUT", "")
+    try:
+        return max(float(text), 0.1) if text else CONNECT_TIMEOUT_S
+    except ValueError:
+        return CONNECT_TIMEOUT_S
 
-    Does nothing if Ray is already initialized (a notebook or a test did it). Returns whether it started Ray,
-    so that the caller knows whether to shut it down.
+
+def _check_reachable(address: str, timeout: float) -> None:
+    """A TCP connection to ``address``'s head within ``timeout`` seconds, or one line naming it and what to
+    check (Ray itself retries for minutes, printing its own warnings)."""
+    host, port = _host_port(address)
+    try:
+        socket.create_connection((host, port), timeout=min(timeout, 10.0)).close()
+    except OSError as err:
+        raise ConfigError(f"cannot reach the Ray cluster at {address} ({err.strerror or err}): check that "
+                          f"'ray start --head' runs there, that the port is open to this machine, and the "
+                          f"address it printed") from None
+
+
+def init_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
+    """Connect to Ray: to the cluster at ``address`` (``ray start --head`` printed it; :func:`check_address`),
+    or, without one, to a new Ray instance on this machine bound to 127.0.0.1, with no dashboard and no usage
+    statistics.
+
+    Joining a cluster has a deadline (:data:`CONNECT_TIMEOUT_S`): a head that cannot be reached, or a join that
+    does not finish in time, ends in one :class:`~rlcourse.errors.ConfigError` naming the address and what to
+    check. Does nothing if Ray is already initialized (a notebook or a test did it). Returns whether it started
+    Ray, so that the caller knows whether to shut it down.
     """
-    ray = _import_ray(local=address is None)
+    address = check_address(address)
+    ray = _import_ray(local=is_loopback(address))
     if ray.is_initialized():
         return False
     if address is None:
         ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
                  _node_ip_address="127.0.0.1", logging_level="warning", log_to_driver=False)
-    else:
-        ray.init(address=address, logging_level="warning", log_to_driver=False)
+        return True
+    timeout = _deadline()
+    if address != "auto":
+        _check_reachable(address, timeout)
+    failure: list[BaseException] = []
+
+    def join():
+        try:
+            ray.init(address=address, logging_level="warning", log_to_driver=False)
+        except BaseException as err:  # handed to the caller's thread
+            failure.append(err)
+
+    joining = threading.Thread(target=join, name="ray-init", daemon=True)
+    joining.start()
+    joining.join(timeout)
+    if joining.is_alive():
+        raise ConfigError(f"could not join the Ray cluster at {address} within {timeout:.0f} s: check that its "
+                          f"head runs ('ray status --address {address}'), that this machine's Ray version is the "
+                          f"cluster's, and (for a head on 127.0.0.1) that it was started on this machine")
+    if failure:
+        err = failure[0]
+        if isinstance(err, (ConnectionError, ValueError, RuntimeError, TimeoutError)):
+            reason = (str(err).strip().splitlines() or [type(err).__name__])[0][:200]
+            raise ConfigError(f"could not join the Ray cluster at {address}: {reason}") from None
+        raise err
     return True
+
+
+def remote_error(err: BaseException) -> RemoteError | None:
+    """The one-line error for an exception raised inside a Ray task or actor (a ``RayTaskError``, whose text is
+    pages of remote traceback): the remote cause's type and first line; None for any other exception."""
+    ray = sys.modules.get("ray")
+    if ray is None or not isinstance(err, ray.exceptions.RayTaskError):
+        return None
+    cause = getattr(err, "cause", None)
+    if cause is None:
+        text = (str(err).strip().splitlines() or ["(no message)"])[-1]
+    else:
+        text = f"{type(cause).__name__}: {(str(cause).strip().splitlines() or ['(no message)'])[0]}"
+    where = getattr(err, "function_name", None) or "a Ray worker"
+    return RemoteError(f"{where} failed on the Ray cluster: {text[:300]}")
 
 
 class SelfPlayWorker:
@@ -218,7 +347,8 @@ class RayBackend(Backend):
 
     def __init__(self, workers: int = 2, address: str | None = None):
         workers = check_positive("workers", workers)
-        self.ray = _import_ray(local=address is None)
+        address = check_address(address)
+        self.ray = _import_ray(local=is_loopback(address))
         self.workers, self.address = workers, address
         self._started = init_ray(address, num_cpus=None if address else max(workers, os.cpu_count() or 1))
         self._remote = self.ray.remote(num_cpus=1)(SelfPlayWorker)
@@ -291,8 +421,9 @@ def check_backend(name: str, address: str | None = None) -> str:
     if name not in BACKENDS:
         raise ConfigError(f"unknown backend {name!r}; use one of {', '.join(BACKENDS)}")
     if address is not None and name != "ray":
-        raise ConfigError(f"address {address!r} needs the ray backend (--backend ray); the local backend runs on "
-                          "this machine")
+        raise ConfigError(f"address {shown(address)} needs the ray backend (--backend ray); the local backend runs "
+                          "on this machine")
+    check_address(address)
     return name
 
 

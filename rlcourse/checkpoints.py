@@ -38,7 +38,7 @@ from rlcourse.errors import CheckpointError, ConfigError
 from rlcourse.files import write_atomic
 from rlcourse.learner import LEARNERS
 
-__all__ = ["FORMAT", "SUFFIX", "save", "load", "load_policy", "policy_classes", "shipped_agent"]
+__all__ = ["FORMAT", "SUFFIX", "save", "load", "load_policy", "check_fits_env", "policy_classes", "shipped_agent"]
 
 FORMAT = "rlcourse-checkpoint"
 FORMAT_VERSION = 2
@@ -161,6 +161,28 @@ def load_policy(path, env_id: str | None = None) -> tuple[torch.nn.Module, dict]
         raise CheckpointError(f"{str(path)!r} does not match a {cls.__name__}: {reason}") from None
     policy.eval()
     return policy, payload
+
+
+def check_fits_env(policy: torch.nn.Module, env_id: str, path="the checkpoint") -> None:
+    """Refuse a policy whose input size or actions (its ``obs_dim``, ``n_actions``, ``act_dim``) are not those of
+    ``env_id``'s spaces: a :class:`~rlcourse.errors.CheckpointError` naming both, rather than a shape error in
+    the first forward pass."""
+    from rlcourse.envs import make_env
+
+    env = make_env(env_id)
+    try:
+        obs_space, act_space = env.observation_space, env.action_space
+    finally:
+        env.close()
+    wanted = {"obs_dim": int(obs_space.shape[0]) if len(obs_space.shape or ()) == 1 else None,
+              "n_actions": int(act_space.n) if hasattr(act_space, "n") else None,
+              "act_dim": int(act_space.shape[0]) if not hasattr(act_space, "n") and len(act_space.shape or ()) == 1
+              else None}
+    for key, value in wanted.items():
+        held = getattr(policy, key, None)
+        if held != value and (held is not None or key != "obs_dim"):
+            raise CheckpointError(f"{str(path)!r} holds a policy with {key}={held}, but {env_id} has "
+                                  f"{key}={value}; evaluate it on the env it was trained on")
 
 
 def _holds_meta(module: torch.nn.Module) -> bool:

@@ -37,45 +37,77 @@ import sys
 
 from rlcourse.errors import RLCourseError
 
-__all__ = ["main", "positive_int", "non_negative_int"]
+__all__ = ["main", "positive_int", "non_negative_int", "seed_int"]
 
 
-def _whole_number(text: str, least: int) -> int:
-    """An argparse ``type``'s whole number >= ``least``; anything else is an :class:`argparse.ArgumentTypeError`,
-    which argparse reports as the usage and one ``error:`` line, exit status 2."""
+_MOST_DIGITS = 19
+"""The longest whole number read (2**63 - 1 has 19 digits); longer text is refused before ``int`` reads it."""
+
+
+def _whole_number(text: str, check) -> int:
+    """An argparse ``type``'s whole number, checked by ``check`` of :mod:`rlcourse.validation` (the configs' own
+    rule); anything else is an :class:`argparse.ArgumentTypeError`, which argparse reports as the usage and one
+    ``error:`` line, exit status 2."""
+    from rlcourse.errors import ConfigError, shown
+
+    digits = text.strip().lstrip("+-")
+    if len(digits) > _MOST_DIGITS and digits.isascii() and digits.isdigit():
+        raise argparse.ArgumentTypeError(f"expected a whole number below 2**63, got a number of {len(digits)} "
+                                         f"digits")
     try:
-        value = int(text)
+        value = int(text) if len(text) <= 4 * _MOST_DIGITS else None
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < least:
-        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {value}" if least == 1 else
-                                         f"expected a whole number >= {least}, got {value}")
-    return value
+        value = None
+    if value is None:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {shown(text)}")
+    try:
+        return check("", value)
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError("expected " + str(err).split(" must be ", 1)[1]) from None
 
 
 def positive_int(text: str) -> int:
-    """An argparse ``type`` for a count (games, episodes, simulations): a whole number >= 1; the command line's and
-    the benchmark scripts' alike.
+    """An argparse ``type`` for a count (games, episodes, simulations): a whole number from 1 to 2**63 - 1; the
+    command line's and the benchmark scripts' alike.
 
     >>> positive_int("0")
     Traceback (most recent call last):
     argparse.ArgumentTypeError: expected a positive whole number, got 0
     """
-    return _whole_number(text, 1)
+    from rlcourse.validation import check_positive
+
+    return _whole_number(text, check_positive)
 
 
 def non_negative_int(text: str) -> int:
-    """An argparse ``type`` for a seed: a whole number >= 0 (NumPy refuses negative seeds)."""
-    return _whole_number(text, 0)
+    """An argparse ``type`` for a count that may be 0: a whole number from 0 to 2**63 - 1."""
+    from rlcourse.validation import check_non_negative
+
+    return _whole_number(text, check_non_negative)
+
+
+def seed_int(text: str) -> int:
+    """An argparse ``type`` for a seed: :func:`rlcourse.validation.check_seed`'s rule, a whole number from 0 to
+    2**63 - 1 (NumPy refuses negative seeds; torch's ``manual_seed`` overflows at 2**64).
+
+    >>> seed_int("18446744073709551616")
+    Traceback (most recent call last):
+    argparse.ArgumentTypeError: expected a whole number from 0 to 2**63 - 1, got 18446744073709551616
+    """
+    from rlcourse.validation import check_seed
+
+    return _whole_number(text, check_seed)
 
 
 def _finite_float(text: str) -> float:
+    from rlcourse.errors import shown
+
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a number, got {shown(text)}") from None
     if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {shown(text)}")
     return value
 
 
@@ -87,15 +119,26 @@ def _finite_or_none(text: str) -> float | None:
     try:
         return _finite_float(text)
     except argparse.ArgumentTypeError:
-        raise argparse.ArgumentTypeError(f"expected a finite number or none, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a finite number or none, got {_shown(text)}") from None
 
 
 def _sizes(text: str) -> tuple[int, ...]:
-    """Layer sizes, ``16,16`` or (as ``sweep --set`` writes them) ``16x16``."""
+    """Layer sizes, ``16,16`` or (as ``sweep --set`` writes them) ``16x16``; each a whole number of at most 19
+    digits (the config checks the rest: :func:`rlcourse.validation.check_hidden`)."""
+    parts = text.replace("x", ",").split(",")
     try:
-        return tuple(int(h) for h in text.replace("x", ",").split(","))
+        if any(len(h.strip()) > _MOST_DIGITS for h in parts):
+            raise ValueError
+        return tuple(int(h) for h in parts)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected sizes separated by commas such as 16,16, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected sizes separated by commas such as 16,16 (each below 2**63), got "
+                                         f"{_shown(text)}") from None
+
+
+def _shown(text: str) -> str:
+    from rlcourse.errors import shown
+
+    return shown(text)
 
 
 def _plain_text(doc: str) -> str:
@@ -136,7 +179,8 @@ def _config_flags(parser: argparse.ArgumentParser, config_class) -> None:
                 parser.add_argument(alias, dest=name, action="store_const", const=False, default=argparse.SUPPRESS,
                                     help=alias_help)
             continue
-        parse = {int: non_negative_int if name in config_class.counts_from_zero else positive_int,
+        parse = {int: seed_int if name == "seed" else non_negative_int if name in config_class.counts_from_zero
+                 else positive_int,
                  float: _finite_float, float | None: _finite_or_none, tuple[int, ...]: _sizes, str: str}.get(kind)
         if parse is None:
             raise TypeError(f"{config_class.__qualname__}.{name}: no command-line flag for a field of type {kind}")
@@ -198,7 +242,7 @@ def _parser() -> argparse.ArgumentParser:
 
     az = algos.add_parser("alphazero", help=LEARNERS["alphazero"].help)
     az.add_argument("--game", choices=["tictactoe", "connect4"], default="tictactoe", help="the game (default: %(default)s)")
-    az.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default: %(default)s)")
+    az.add_argument("--seed", type=seed_int, default=0, help="random seed (default: %(default)s)")
     az.add_argument("--budget", type=positive_int, default=None, metavar="ITERATIONS",
                     help="self-play iterations (default: the game's preset)")
     az.add_argument("--simulations", type=positive_int, default=None, help="MCTS simulations per self-play move")
@@ -230,11 +274,12 @@ def _parser() -> argparse.ArgumentParser:
     start.add_argument("--openings", type=pathlib.Path, default=None, metavar="FILE",
                        help="start each pair of games from an opening of FILE (one a line: moves separated by spaces "
                             "or commas; # comments), cycled; --games must be even")
-    ar.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default: %(default)s)")
+    ar.add_argument("--seed", type=seed_int, default=0, help="random seed (default: %(default)s)")
     ar.add_argument("--simulations", type=positive_int, default=None,
                     help="MCTS simulations per move of a network player (default: 64 for tic-tac-toe, 256 for "
                          "Connect Four)")
     ar.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
+    ar.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
     pl = commands.add_parser("play", help="play against the trained agent in the terminal")
     pl.add_argument("game", choices=["tictactoe", "connect4"], help="the game")
@@ -242,14 +287,15 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--second", action="store_true", help="let the agent move first")
     pl.add_argument("--simulations", type=positive_int, default=None,
                     help="the agent's simulations per move (default: 64 for tic-tac-toe, 256 for Connect Four)")
-    pl.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default: %(default)s)")
+    pl.add_argument("--seed", type=seed_int, default=0, help="random seed (default: %(default)s)")
 
     ev = commands.add_parser("evaluate", help="evaluate a saved policy by the protocol")
     ev.add_argument("checkpoint", type=pathlib.Path, help="a policy.safetensors written by 'rlcourse train'")
     ev.add_argument("--episodes", type=positive_int, default=100, help="evaluation episodes (default: %(default)s)")
     ev.add_argument("--env", default=None, help="env id to check the checkpoint against (default: its own)")
-    ev.add_argument("--seed", type=non_negative_int, default=2_000_000, help="seed of the evaluation env (default: %(default)s)")
+    ev.add_argument("--seed", type=seed_int, default=2_000_000, help="seed of the evaluation env (default: %(default)s)")
     ev.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
+    ev.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
     sw = commands.add_parser("sweep", help="train a learner on a grid of seeds x settings (or an ablation of "
                                            "variants) and tabulate the runs")
@@ -282,6 +328,19 @@ def _seeds(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
+def _check_workers(workers: int | None) -> None:
+    """``--workers`` of the local backend: at most this machine's CPUs (more processes only queue for them, each
+    with its own copy of the work in memory)."""
+    import os
+
+    from rlcourse.errors import ConfigError
+
+    cpus = os.cpu_count() or 1
+    if workers is not None and workers > cpus:
+        raise ConfigError(f"--workers {workers} is more than this machine's {cpus} CPUs; use --workers {cpus} or "
+                          f"fewer, or --backend ray --address ADDR for a cluster's")
+
+
 def _sweep(args) -> dict:
     from rlcourse.errors import ConfigError
     from rlcourse.sweep import parse_setting, parse_variant, sweep
@@ -299,6 +358,8 @@ def _sweep(args) -> dict:
                     lambda key: f"--set {key} is given twice; list all its values in one: --set {key}=V1,V2,...")
     variants = once((parse_variant(args.algo, text) for text in args.variants),
                     lambda name: f"--variant {name} is given twice")
+    if args.backend == "local":
+        _check_workers(args.workers)
     out = args.out or pathlib.Path("runs") / f"sweep-{args.algo}-{args.env}"
     result = sweep(args.algo, args.env, args.seeds, settings, out, backend=args.backend, workers=args.workers,
                    address=args.address, progress=not args.no_progress, variants=variants or None)
@@ -313,6 +374,8 @@ def _config(args):
     if args.algo == "alphazero":
         from rlcourse import alphazero
 
+        if args.backend == "local":
+            _check_workers(args.workers)
         given = {k: v for k, v in {"iterations": args.budget, "simulations": args.simulations,
                                    "workers": args.workers, "lr": args.lr}.items() if v is not None}
         return alphazero, alphazero.Config(game=args.game, seed=args.seed,
@@ -377,7 +440,8 @@ def _arena(args) -> dict:
     game = make_game(args.game)
     openings = None if args.openings is None else _read_openings(args.openings)
     a, b = make_player(args.player_a, game, args.simulations), make_player(args.player_b, game, args.simulations)
-    result = arena(game, a, b, games=args.games, seed=args.seed, random_plies=args.random_plies, openings=openings)
+    result = arena(game, a, b, games=args.games, seed=args.seed, random_plies=args.random_plies, openings=openings,
+                   progress=not args.no_progress)
     if not args.json:
         start = (f" from {args.random_plies} random plies" if args.random_plies else
                  f" from the openings of {args.openings}" if openings else "")
@@ -411,10 +475,11 @@ def _play(args, input_fn=None) -> dict:
             if text.lower() in ("q", "quit", "exit"):
                 print("bye")
                 return {"game": game.name, "result": "quit"}
-            action = int(text) if text.isascii() and text.isdigit() else -1  # "-1", "²", "" or "abc": not a move
+            # "-1", "²", "", "abc" or 5,000 digits (which int() refuses): not a move
+            action = int(text) if text.isascii() and text.isdigit() and len(text) <= 3 else -1
             if not (0 <= action < game.n_actions and game.legal_mask(state)[action]):
                 legal = " ".join(str(a) for a in game.legal_actions(state))
-                print(f"{text!r} is not a legal move here; type one of {legal}, or q to quit")
+                print(f"{_shown(text)} is not a legal move here; type one of {legal}, or q to quit")
                 continue
             state = game.next_state(state, action)
         else:
@@ -444,7 +509,7 @@ def _train(args) -> dict:
 def _evaluate(args) -> dict:
     import torch
 
-    from rlcourse.checkpoints import load_policy
+    from rlcourse.checkpoints import check_fits_env, load_policy
     from rlcourse.errors import CheckpointError
     from rlcourse.evaluation import evaluate
 
@@ -453,7 +518,9 @@ def _evaluate(args) -> dict:
     if meta.get("algo") == "alphazero":
         raise CheckpointError(f"{str(args.checkpoint)!r} is a board-game agent ({meta.get('env_id')}); evaluate it "
                               f"in the arena: rlcourse arena --game {meta.get('env_id')} {args.checkpoint} alphabeta:4")
-    result = evaluate(policy.mode, meta["env_id"], episodes=args.episodes, seed=args.seed)
+    check_fits_env(policy, meta["env_id"], args.checkpoint)
+    result = evaluate(policy.mode, meta["env_id"], episodes=args.episodes, seed=args.seed,
+                      progress=not args.no_progress)
     summary = {"checkpoint": str(args.checkpoint), "algo": meta["algo"], "env": meta["env_id"],
                "mean_return": result.mean, "std_return": result.std, "episodes": result.episodes}
     if not args.json:
@@ -485,6 +552,10 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as err:  # a file or folder that cannot be read or written
         where = f" ({err.filename})" if err.filename else ""
         print(f"rlcourse: error: {_one_line(str(err.strerror or err) + where)}", file=sys.stderr)
+        return 2
+    except MemoryError:  # a size that passed the checks and still did not fit
+        print("rlcourse: error: out of memory; use smaller sizes (--hidden, --buffer-size, --num-envs, "
+              "--episodes) or a machine with more memory", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, EOFError) as err:
         print(f"rlcourse: interrupted{'; ' + str(err) if str(err) else ''}", file=sys.stderr)

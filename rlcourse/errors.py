@@ -39,6 +39,10 @@ class PositionError(RLCourseError, ValueError):
     """A board or move string that no legal game reaches, or a finished game where a move is asked for."""
 
 
+class RemoteError(RLCourseError, RuntimeError):
+    """Work that raised on a Ray worker: the remote cause, in one line."""
+
+
 class TrainingInterrupted(KeyboardInterrupt):
     """Ctrl-C during training, after the work so far was saved: the message says where (exit status 130)."""
 

@@ -72,11 +72,11 @@ import sys
 import tempfile
 import typing
 
-from rlcourse.errors import ConfigError, TrainingInterrupted
+from rlcourse.errors import ConfigError, TrainingInterrupted, shown
 from rlcourse.backends import check_backend
 from rlcourse.files import write_atomic, write_csv
 from rlcourse.learner import field_types, learner
-from rlcourse.validation import check_env_id, check_positive
+from rlcourse.validation import check_env_id, check_positive, check_seed
 
 __all__ = ["parse_seeds", "parse_setting", "parse_variant", "make_config", "run_name", "sweep",
            "sweep_in_memory", "SweepResult", "read_curve"]
@@ -87,23 +87,40 @@ CURVES = ("learning_curve.csv", "evaluations.csv")
 """A run's curves, the files that :func:`sweep_in_memory` keeps."""
 
 
+MAX_SEEDS = 10_000
+"""The most seeds a sweep takes (``--seeds``): a run each; more is a typo for a range."""
+
+
 def parse_seeds(text: str) -> list[int]:
-    """Seeds from ``0-9``, ``0,3,5`` or a mix (``0-2,7``), in order, without repeats.
+    """Seeds from ``0-9``, ``0,3,5`` or a mix (``0-2,7``), in order, without repeats: at most :data:`MAX_SEEDS`
+    of them, each from 0 to 2**63 - 1 (:func:`rlcourse.validation.check_seed`), counted before any list is made.
 
     >>> parse_seeds("0-3,7")
     [0, 1, 2, 3, 7]
+    >>> parse_seeds("0-1000000000")  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    rlcourse.errors.ConfigError: a sweep takes at most 10000 seeds, got 1000000001
+    in '0-1000000000'; sweep fewer, such as 0-9
     """
-    seeds: list[int] = []
+    ranges: list[tuple[int, int]] = []
     for part in text.split(","):
         first, _, last = part.strip().partition("-")
         try:
+            if max(len(first), len(last)) > 19:  # int() refuses 4,301 digits; a seed has at most 19
+                raise ValueError
             lo, hi = int(first), int(last or first)
         except ValueError:
-            raise ConfigError(f"seeds are whole numbers and ranges such as 0-9 or 0,3,5, got {text!r}") from None
+            raise ConfigError(f"seeds are whole numbers and ranges such as 0-9 or 0,3,5, got {shown(text)}") from None
         if lo < 0 or hi < lo:
-            raise ConfigError(f"a seed range goes from a seed >= 0 up to a larger one (such as 0-9), got {part!r}")
-        seeds += [s for s in range(lo, hi + 1) if s not in seeds]
-    return seeds
+            raise ConfigError(f"a seed range goes from a seed >= 0 up to a larger one (such as 0-9), got "
+                              f"{shown(part)}")
+        check_seed("a seed", hi)
+        ranges.append((lo, hi))
+    count = sum(hi - lo + 1 for lo, hi in ranges)
+    if count > MAX_SEEDS:
+        raise ConfigError(f"a sweep takes at most {MAX_SEEDS} seeds, got {count} in {shown(text)}; sweep fewer, "
+                          f"such as 0-9")
+    return list(dict.fromkeys(s for lo, hi in ranges for s in range(lo, hi + 1)))
 
 
 def _config_fields(algo: str) -> dict[str, dataclasses.Field]:
@@ -637,9 +654,9 @@ def _sweep(algo: str, env_id: str, seeds, settings: dict[str, list] | None, out,
 
 def _sweep_on_ray(algo: str, env_id: str, todo: list, address: str | None, finish) -> None:
     """The runs of ``todo`` as Ray tasks (one CPU each), each finished as soon as it comes back."""
-    from rlcourse.backends import _import_ray, init_ray
+    from rlcourse.backends import _import_ray, init_ray, is_loopback
 
-    ray = _import_ray(local=address is None)
+    ray = _import_ray(local=is_loopback(address))
     started = init_ray(address)
     try:
         task = ray.remote(num_cpus=1)(_run_elsewhere)

@@ -226,7 +226,7 @@ def test_batched_match_player_pairs_as_the_arena():
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--random-plies", "-1"], "argument --random-plies: expected a whole number >= 0, got -1"),
+    (["--random-plies", "-1"], "argument --random-plies: expected a whole number, 0 or more, got -1"),
     (["--random-plies", "x"], "expected a whole number, got 'x'"),
     (["--random-plies", "2", "--games", "9"], "number must be even; got 9"),
     (["--random-plies", "8"], "tictactoe allows at most 7 random plies"),

@@ -184,7 +184,7 @@ def test_train_dqn_writes_its_run_and_evaluate_reads_its_checkpoint(tmp_path, ca
     (["train", "dqn", "--lr", "nan"], "argument --lr: expected a finite number, got 'nan'"),
     (["train", "dqn", "--total-steps", "0"], "expected a positive whole number"),
     (["train", "dqn", "--env", "CartPol-v1"], "did you mean 'CartPole-v1'"),
-    (["train", "dqn", "--seed", "-1"], "expected a whole number >= 0"),
+    (["train", "dqn", "--seed", "-1"], "expected a whole number from 0 to 2**63 - 1"),
 ])
 def test_dqn_bad_input(args, message, tmp_path, capsys):
     assert main([*args, "--out", str(tmp_path)]) == 2
@@ -280,7 +280,7 @@ def test_play_end_of_input_is_a_clean_exit(monkeypatch, capsys):
 
 @pytest.mark.parametrize("args, message", [
     (["arena", "--game", "connect4", "minimax", "random"], "only tic-tac-toe"),
-    (["arena", "--game", "tictactoe", "mcts:0", "random"], "mcts needs a positive whole number"),
+    (["arena", "--game", "tictactoe", "mcts:0", "random"], "mcts needs a whole number from 1 to 1000000"),
     (["arena", "--game", "tictactoe", "nobody", "random"], "unknown player 'nobody'"),
     (["arena", "--game", "tictactoe", "missing.safetensors", "random"], "no checkpoint at 'missing.safetensors'"),
 ])
@@ -339,7 +339,7 @@ def test_an_oserror_is_one_line(monkeypatch, capsys):
 def test_negative_seeds_are_refused_by_the_parser(args, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "argument --seed: expected a whole number >= 0" in err[0]
+    assert len(err) == 1 and "argument --seed: expected a whole number from 0 to 2**63 - 1, got -" in err[0]
 
 
 @pytest.mark.parametrize("algo, after", [("reinforce", 5), ("a2c", 2), ("ppo", 2), ("dqn", 3)])

@@ -98,7 +98,7 @@ def test_alphabeta_depth_matters():
 
 
 @pytest.mark.parametrize("spec, message", [
-    ("alphabeta", "alphabeta needs a positive whole number"), ("mcts:0", "mcts needs a positive whole number"),
+    ("alphabeta", "alphabeta needs a whole number from 1 to 42"), ("mcts:0", "mcts needs a whole number from 1 to 1000000"),
     ("mcts:x", "mcts needs"), ("stockfish", "unknown player 'stockfish'"),
 ])
 def test_bad_player_names(spec, message):
