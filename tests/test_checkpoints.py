@@ -147,3 +147,122 @@ def test_the_shipped_agents_load():
         assert meta["algo"] == "alphazero" and meta["extra"]["command"].startswith("rlcourse train alphazero")
     with pytest.raises(CheckpointError, match="no shipped agent for 'go'"):
         checkpoints.shipped_agent("go")
+
+
+# Forged checkpoints (issue 25, item 9): valid safetensors files whose record is hostile.
+
+def forge(path, record, tensors=None):
+    """A safetensors file with our header and ``record`` as its text (a dict is written as JSON)."""
+    text = record if isinstance(record, str) else json.dumps(record)
+    save_file(tensors or {"x": torch.zeros(1)}, str(path),
+              metadata={"format": checkpoints.FORMAT, "format_version": str(checkpoints.FORMAT_VERSION),
+                        "record": text})
+    return path
+
+
+def record_of(policy_class, policy_kwargs, **rest):
+    return {"rlcourse_version": "0", "algo": "reinforce", "env_id": "CartPole-v1", "policy_class": policy_class,
+            "policy_kwargs": policy_kwargs, "config": {}, "extra": {}, **rest}
+
+
+def test_a_deeply_nested_record_is_a_checkpoint_error_not_a_recursion_error(tmp_path):
+    # 200,000 characters, under the length cap, and nested deeper than Python's stack
+    path = forge(tmp_path / "deep.safetensors", '{"a": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    with pytest.raises(CheckpointError, match="damaged rlcourse checkpoint"):
+        checkpoints.load(path)
+
+
+def test_a_record_longer_than_the_cap_is_refused_before_json_reads_it(tmp_path):
+    path = forge(tmp_path / "long.safetensors", json.dumps(record_of("CategoricalPolicy", {"obs_dim": 4,
+                                                                     "n_actions": 2}, pad="x" * 2_000_000)))
+    with pytest.raises(CheckpointError, match="more than the 1000000 read"):
+        checkpoints.load(path)
+
+
+def _peak_rss_mb_of_loading(path) -> float:
+    import subprocess
+    import sys
+
+    code = ("import resource, sys\nfrom rlcourse.checkpoints import load_policy\nfrom rlcourse.errors import "
+            "CheckpointError\ntry:\n    load_policy(sys.argv[1])\nexcept CheckpointError as err:\n    print('refused', "
+            "err)\nprint(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)\n")
+    done = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": os.getcwd()})
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "refused" in done.stdout and "does not match" in done.stdout, done.stdout
+    return float(done.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_a_tiny_file_with_huge_sizes_allocates_nothing(tmp_path):
+    # A 1 KB file whose record asks for 16384x16384 hidden layers (268 M parameters, 1.07 GB of float32):
+    # built before the comparison, the network alone took the GB; on the meta device it takes nothing.
+    path = forge(tmp_path / "huge.safetensors", record_of("CategoricalPolicy", {"obs_dim": 4, "n_actions": 2,
+                                                                                "hidden": [16384, 16384]}))
+    assert path.stat().st_size < 2048
+    baseline = _peak_rss_mb_of_loading(forge(tmp_path / "small.safetensors",
+                                             record_of("CategoricalPolicy", {"obs_dim": 4, "n_actions": 2})))
+    assert _peak_rss_mb_of_loading(path) < baseline + 300
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"obs_dim": 4, "n_actions": 2, "hidden": [10**12, 10**12]}, "needs .* GB, more than half"),
+    ({"obs_dim": 4, "n_actions": 2, "hidden": [1] * 1000}, "at most 100 layers"),
+    ({"obs_dim": 4, "n_actions": 2, "hidden": [16, 16]}, "shapes its record gives"),  # the file holds only "x"
+    ({"obs_dim": 10**30, "n_actions": 2}, "below 2\\*\\*63"),
+    ({"obs_dim": -4, "n_actions": 2}, "layer size must be a positive"),
+])
+def test_hostile_sizes_in_a_record_are_one_checkpoint_error(tmp_path, kwargs, message):
+    path = forge(tmp_path / "p.safetensors", record_of("CategoricalPolicy", kwargs))
+    with pytest.raises(CheckpointError, match=message):
+        checkpoints.load_policy(path)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"rows": 3, "cols": 3, "n_actions": 9, "channels": 2**40, "blocks": 1}, "more than half"),
+    ({"rows": 3, "cols": 3, "n_actions": 9, "channels": 8, "blocks": 10**6}, "blocks must be at most 100"),
+    ({"rows": 0, "cols": 3, "n_actions": 9, "channels": 8, "blocks": 1}, "rows must be a positive"),
+    ({"rows": 3, "cols": 3, "n_actions": 9.5, "channels": 8, "blocks": 1}, "n_actions must be a positive"),
+])
+def test_a_policy_value_net_checks_its_sizes(tmp_path, kwargs, message):
+    from rlcourse.nets import PolicyValueNet
+
+    with pytest.raises(ConfigError, match=message):
+        PolicyValueNet(**kwargs)
+    path = forge(tmp_path / "az.safetensors", record_of("PolicyValueNet", kwargs, algo="alphazero",
+                                                        env_id="tictactoe"))
+    with pytest.raises(CheckpointError, match=message):
+        checkpoints.load_policy(path)
+
+
+def test_tensors_of_the_right_names_but_another_dtype_are_refused(tmp_path):
+    policy = CategoricalPolicy(4, 2)
+    tensors = {k: v.detach().double() for k, v in policy.state_dict().items()}
+    path = forge(tmp_path / "f64.safetensors", record_of("CategoricalPolicy", policy.kwargs), tensors)
+    with pytest.raises(CheckpointError, match="shapes its record gives"):
+        checkpoints.load_policy(path)
+
+
+def test_a_loaded_network_is_on_the_cpu_with_its_gradients(tmp_path):
+    agent = ActorCritic(3, act_dim=1, normalize_obs=True, gsde=True)
+    path = checkpoints.save(tmp_path / "ac.safetensors", agent, algo="ppo", env_id="Pendulum-v1")
+    loaded, _ = checkpoints.load_policy(path)
+    tensors = [*loaded.parameters(), *loaded.buffers()]
+    assert all(t.device.type == "cpu" for t in tensors) and all(p.requires_grad for p in loaded.parameters())
+
+
+@pytest.mark.parametrize("config, message", [
+    ({"c_puct": -1.0}, "c_puct must be a positive, finite number"),
+    ({"c_puct": "1.5"}, "c_puct must be"),
+    ({"c_puct": 1e308 * 10}, "c_puct must be"),
+    ({"win_in_one": "no"}, "win_in_one must be True or False"),
+])
+def test_search_settings_read_from_a_checkpoint_are_checked(tmp_path, config, message):
+    from rlcourse.arena import make_player
+    from rlcourse.games import make_game
+    from rlcourse.nets import PolicyValueNet
+
+    net = PolicyValueNet(rows=3, cols=3, n_actions=9, channels=4, blocks=1)
+    path = checkpoints.save(tmp_path / "az.safetensors", net, algo="alphazero", env_id="tictactoe", config=config)
+    with pytest.raises(ConfigError, match=message):
+        make_player(str(path), make_game("tictactoe"))
