@@ -40,8 +40,9 @@ from rlcourse.errors import RLCourseError
 __all__ = ["main", "positive_int", "non_negative_int", "seed_int"]
 
 
-_MOST_DIGITS = 19
-"""The longest whole number read (2**63 - 1 has 19 digits); longer text is refused before ``int`` reads it."""
+_MOST_DIGITS = 30
+"""The longest whole number read (2**63 - 1 has 19 digits; the check says so for 20 to 30); longer text is refused
+before ``int`` reads it (Python's ``int`` refuses 4,301 digits or more)."""
 
 
 def _whole_number(text: str, check) -> int:
@@ -123,7 +124,7 @@ def _finite_or_none(text: str) -> float | None:
 
 
 def _sizes(text: str) -> tuple[int, ...]:
-    """Layer sizes, ``16,16`` or (as ``sweep --set`` writes them) ``16x16``; each a whole number of at most 19
+    """Layer sizes, ``16,16`` or (as ``sweep --set`` writes them) ``16x16``; each a whole number of at most 30
     digits (the config checks the rest: :func:`rlcourse.validation.check_hidden`)."""
     parts = text.replace("x", ",").split(",")
     try:

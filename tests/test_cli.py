@@ -445,3 +445,122 @@ def test_bad_entropy_and_clipping_flags_get_one_line(args, message, tmp_path, ca
     assert main(["train", *args, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("rlcourse: error: ") and message in err[0], err
+
+
+# Issue 25, items 7, 8 and 11: numbers past what the machinery takes, and unbounded work.
+
+HUGE = "1" + "0" * 5000  # past Python's 4,300-digit limit for int()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["train", "reinforce", "--seed", "18446744073709551616"], "expected a whole number from 0 to 2**63 - 1"),
+    (["train", "reinforce", "--seed", "9223372036854775808"], "expected a whole number from 0 to 2**63 - 1"),
+    (["train", "dqn", "--seed", HUGE], "a number of 5001 digits"),
+    (["train", "ppo", "--total-steps", HUGE], "a number of 5001 digits"),
+    (["train", "reinforce", "--hidden", f"16,{HUGE}"], "expected sizes separated by commas"),
+    (["train", "reinforce", "--hidden", "1000000,1000000", "--max-episodes", "1", "--no-progress"],
+     "a network of 1000008000002 parameters needs"),
+    (["train", "dqn", "--buffer-size", "1000000000000000", "--total-steps", "10", "--no-progress"],
+     "a replay buffer of 1000000000000000 transitions needs"),
+    (["train", "alphazero", "--seed", "18446744073709551616"], "expected a whole number from 0 to 2**63 - 1"),
+    (["arena", "--game", "connect4", f"alphabeta:{HUGE}", "random"], "alphabeta needs a whole number from 1 to 42"),
+    (["arena", "--game", "connect4", "alphabeta:43", "random"], "alphabeta needs a whole number from 1 to 42"),
+    (["arena", "--game", "tictactoe", "mcts:1000001", "random"], "mcts needs a whole number from 1 to 1000000"),
+    (["arena", "--game", "tictactoe", "alphazero", "random", "--simulations", "10000000"],
+     "simulations must be from 1 to 1000000"),
+    (["evaluate", "x.safetensors", "--episodes", HUGE], "a number of 5001 digits"),
+    (["sweep", "ppo", "--seeds", "0-1000000000"], "a sweep takes at most 10000 seeds, got 1000000001"),
+    (["sweep", "ppo", "--seeds", f"0-{HUGE}"], "seeds are whole numbers and ranges"),
+    (["sweep", "ppo", "--seeds", "0", "--workers", "4096"], "--workers 4096 is more than this machine's"),
+    (["train", "alphazero", "--workers", "4096"], "--workers 4096 is more than this machine's"),
+])
+def test_numbers_past_the_machinery_are_one_line(args, message, tmp_path, capsys):
+    import time
+
+    start = time.perf_counter()
+    code = main([*args, "--out", str(tmp_path / "out")] if args[0] in ("train", "sweep") else args)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("rlcourse: error: "), err
+    assert message in err[0] and len(err[0]) < 400
+    assert time.perf_counter() - start < 30  # refused, not worked through
+
+
+def test_a_seed_of_2_to_the_63_is_refused_by_every_config():
+    from rlcourse.errors import ConfigError
+    from rlcourse.learner import LEARNERS
+
+    for name, spec in LEARNERS.items():
+        config = spec.config
+        if name == "alphazero":
+            continue
+        with pytest.raises(ConfigError, match="seed must be a whole number from 0 to 2\\*\\*63 - 1"):
+            config(seed=2**63)
+        assert config(seed=2**63 - 1).seed == 2**63 - 1
+
+
+def test_a_typed_move_of_5000_digits_is_not_a_move(monkeypatch, capsys):
+    moves = iter([HUGE, "q"])
+    monkeypatch.setattr("builtins.input", lambda prompt="": next(moves))
+    assert main(["play", "tictactoe", "--opponent", "random"]) == 0
+    out = capsys.readouterr().out
+    assert "is not a legal move here" in out and "(5001 characters)" in out
+
+
+def test_out_of_memory_is_one_line(monkeypatch, capsys):
+    def too_big(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr("rlcourse.runs.train_learner", too_big)
+    assert main(["train", "reinforce", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rlcourse: error: out of memory; use smaller sizes")
+
+
+@pytest.mark.parametrize("policy, message", [
+    (lambda: CategoricalPolicy(5, 2), "obs_dim=5, but CartPole-v1 has obs_dim=4"),
+    (lambda: CategoricalPolicy(4, 3), "n_actions=3, but CartPole-v1 has n_actions=2"),
+])
+def test_evaluate_checks_the_checkpoint_against_the_envs_spaces(policy, message, tmp_path, capsys):
+    path = save(tmp_path / "p.safetensors", policy(), algo="reinforce", env_id="CartPole-v1")
+    assert main(["evaluate", str(path), "--episodes", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+
+
+def test_evaluate_makes_at_most_a_batch_of_envs_at_once(tmp_path, monkeypatch, capsys):
+    from rlcourse import evaluation
+
+    made = []
+    real = evaluation.make_vec_env
+    monkeypatch.setattr(evaluation, "make_vec_env", lambda env_id, n, **kw: made.append(n) or real(env_id, n, **kw))
+    path = save(tmp_path / "p.safetensors", CategoricalPolicy(4, 2), algo="reinforce", env_id="CartPole-v1")
+    assert main(["evaluate", str(path), "--episodes", "250", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["episodes"] == 250 and max(made) <= evaluation.EVAL_BATCH == 100
+
+
+def test_arena_and_evaluate_show_progress_unless_told_not_to(tmp_path, capsys):
+    assert main(["arena", "--game", "tictactoe", "random", "random", "--games", "4"]) == 0
+    assert "4/4" in capsys.readouterr().err
+    assert main(["arena", "--game", "tictactoe", "random", "random", "--games", "4", "--no-progress"]) == 0
+    assert capsys.readouterr().err == ""
+    path = save(tmp_path / "p.safetensors", CategoricalPolicy(4, 2), algo="reinforce", env_id="CartPole-v1")
+    assert main(["evaluate", str(path), "--episodes", "3"]) == 0
+    assert "3/3" in capsys.readouterr().err
+
+
+# Item 10: Ray addresses, checked before Ray is imported.
+
+@pytest.mark.parametrize("address", ["local", "junk", "10.0.0.1", "10.0.0.1:0", "10.0.0.1:65536", "a b:6379",
+                                     "http://10.0.0.1:6379", "ray://", ":6379", "10.0.0.1:6379\n", "x" * 400 + ":1",
+                                     "\x00:1", "ray://h:" + HUGE])
+@pytest.mark.parametrize("command", [["train", "alphazero"], ["sweep", "ppo", "--seeds", "0"]])
+def test_a_malformed_ray_address_is_refused_before_ray_starts(address, command, tmp_path, monkeypatch, capsys):
+    def no_ray(*args, **kwargs):
+        raise AssertionError("Ray was imported for a malformed address")
+
+    monkeypatch.setattr("rlcourse.backends._import_ray", no_ray)
+    code = main([*command, "--backend", "ray", "--address", address, "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert "--address must be auto, HOST:PORT or ray://HOST:PORT (a Ray cluster you trust)" in err[0]
