@@ -164,8 +164,8 @@ def load_policy(path, env_id: str | None = None) -> tuple[torch.nn.Module, dict]
 
 
 def check_fits_env(policy: torch.nn.Module, env_id: str, path="the checkpoint") -> None:
-    """Refuse a policy whose input size or actions (its ``obs_dim``, ``n_actions``, ``act_dim``) are not those of
-    ``env_id``'s spaces: a :class:`~rlcourse.errors.CheckpointError` naming both, rather than a shape error in
+    """Refuse a policy whose input size or actions (its ``obs_dim``, ``n_actions``, ``act_dim``, those of the three
+    it has) are not those of ``env_id``'s spaces: a :class:`~rlcourse.errors.CheckpointError` naming both, rather than a shape error in
     the first forward pass."""
     from rlcourse.envs import make_env
 
@@ -179,8 +179,8 @@ def check_fits_env(policy: torch.nn.Module, env_id: str, path="the checkpoint") 
               "act_dim": int(act_space.shape[0]) if not hasattr(act_space, "n") and len(act_space.shape or ()) == 1
               else None}
     for key, value in wanted.items():
-        held = getattr(policy, key, None)
-        if held != value and (held is not None or key != "obs_dim"):
+        held = getattr(policy, key, value)  # a network without the attribute says nothing about it
+        if held != value:
             raise CheckpointError(f"{str(path)!r} holds a policy with {key}={held}, but {env_id} has "
                                   f"{key}={value}; evaluate it on the env it was trained on")
 

@@ -124,19 +124,20 @@ def available_memory() -> int:
         return 16 * 2**30
 
 
-def check_memory(what: str, nbytes: int, fix: str) -> int:
-    """Refuse ``what`` if its ``nbytes`` are more than half the memory free now (:func:`available_memory`), before
-    anything is allocated: the one-line error names the size, the bound and ``fix``; returns ``nbytes``.
+def check_memory(name: str, value: int, fix: str) -> int:
+    """Refuse ``name`` (what is to be allocated) if its ``value`` bytes are more than half the memory free now
+    (:func:`available_memory`), before anything is allocated: the one-line error names the size, the bound and
+    ``fix``; returns ``value``.
 
     >>> check_memory("a replay buffer", 10**18, "lower buffer_size")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     rlcourse.errors.ConfigError: a replay buffer needs 1000000000.0 GB, more than half the ... free; lower buffer_size
     """
     free = available_memory()
-    if nbytes > free / 2:
-        raise ConfigError(f"{what} needs {nbytes / 1e9:.1f} GB, more than half the {free / 1e9:.1f} GB this "
+    if value > free / 2:
+        raise ConfigError(f"{name} needs {value / 1e9:.1f} GB, more than half the {free / 1e9:.1f} GB this "
                           f"machine has free; {fix}")
-    return nbytes
+    return value
 
 
 def check_unit_interval(name: str, value) -> float:

@@ -181,8 +181,8 @@ def test_bad_input(module, monkeypatch):
     ({"vf_coef": "0.5"}, "vf_coef must be a finite number >= 0, got '0.5'"),
     ({"log_std_init": math.nan}, "log_std_init must be a finite number, got nan"),
     ({"log_std_init": -math.inf}, "log_std_init must be a finite number, got -inf"),
-    ({"seed": -1}, "seed must be a whole number, 0 or more, got -1"),
-    ({"seed": 1.5}, "seed must be a whole number, 0 or more, got 1.5"),
+    ({"seed": -1}, "seed must be a whole number from 0 to 2**63 - 1, got -1"),
+    ({"seed": 1.5}, "seed must be a whole number from 0 to 2**63 - 1, got 1.5"),
 ])
 def test_bad_loss_weights_log_std_and_seed(module, kwargs, message):
     with pytest.raises(ConfigError, match=re.escape(message)):

@@ -112,3 +112,115 @@ def test_bad_inputs_are_refused(kwargs):
 def test_bad_worker_count_is_refused():
     with pytest.raises(ConfigError, match="workers must be a positive whole number, got 0"):
         ScalingProjection(games=8, game_seconds=1.0, learner_seconds=1.0).iteration_seconds(0)
+
+
+# Issue 25, item 10: Ray addresses, joining with a deadline, remote errors in one line.
+
+def test_only_auto_host_port_and_ray_client_addresses_are_taken():
+    from rlcourse.backends import check_address
+
+    for good in (None, "auto", "127.0.0.1:6379", "head.example.org:6379", "[::1]:6379", "ray://10.0.0.1:10001"):
+        assert check_address(good) == good
+    for bad in ("local", "", "10.0.0.1", "10.0.0.1:0", "10.0.0.1:65536", "http://h:1", "h:1:2x", "a b:1", "h:\u0663"):
+        with pytest.raises(ConfigError, match="--address must be auto, HOST:PORT or ray://HOST:PORT"):
+            check_address(bad)
+
+
+def test_a_loopback_address_puts_ray_in_its_one_machine_mode(monkeypatch):
+    from rlcourse import backends
+
+    asked = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_import(local=False):
+        asked.append(local)
+        raise Stop
+
+    monkeypatch.setattr(backends, "_import_ray", fake_import)
+    for address, local in [("127.0.0.1:6391", True), ("localhost:6391", True), ("[::1]:6391", True),
+                           ("10.0.0.1:6379", False), (None, True)]:
+        with pytest.raises(Stop):
+            backends.init_ray(address)
+        assert asked.pop() is local, address
+
+
+def test_the_one_machine_mode_is_set_before_ray_is_imported():
+    import os
+    import subprocess
+    import sys
+
+    code = ("import os, sys\nfrom rlcourse.backends import _import_ray, is_loopback\n"
+            "_import_ray(local=is_loopback('127.0.0.1:6391'))\nprint(os.environ.get('RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER'))")
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          env={**env, "PYTHONPATH": os.getcwd()})
+    assert done.stdout.strip().splitlines()[-1] == "0", done.stderr[-2000:]
+
+
+class _FakeRay:
+    """Ray whose ``init`` never returns (a head that accepts the connection and never answers)."""
+
+    def __init__(self):
+        import threading
+
+        self.never = threading.Event()
+
+    def is_initialized(self):
+        return False
+
+    def init(self, **kwargs):
+        self.never.wait(60)
+
+
+def test_joining_a_cluster_has_a_deadline_and_ends_in_one_line(monkeypatch):
+    import socket
+    import time
+
+    from rlcourse import backends
+
+    fake = _FakeRay()
+    monkeypatch.setattr(backends, "_import_ray", lambda local=False: fake)
+    monkeypatch.setenv("RLCOURSE_RAY_TIMEOUT", "1")
+    with socket.socket() as server:  # accepts connections (the kernel's backlog) and never speaks
+        server.bind(("127.0.0.1", 0))
+        server.listen(8)
+        address = f"127.0.0.1:{server.getsockname()[1]}"
+        start = time.perf_counter()
+        with pytest.raises(ConfigError, match=f"could not join the Ray cluster at {address} within 1 s"):
+            backends.init_ray(address)
+        assert time.perf_counter() - start < 10
+    fake.never.set()
+
+
+def test_an_unreachable_head_is_one_line_at_once(monkeypatch):
+    import socket
+    import time
+
+    from rlcourse import backends
+
+    monkeypatch.setattr(backends, "_import_ray", lambda local=False: _FakeRay())
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed again at once: nothing listens there
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match=f"cannot reach the Ray cluster at 127.0.0.1:{port}"):
+        backends.init_ray(f"127.0.0.1:{port}")
+    assert time.perf_counter() - start < 10
+
+
+def test_an_error_inside_remote_self_play_is_one_line_with_its_cause():
+    ray = pytest.importorskip("ray")
+    from rlcourse.errors import RemoteError
+
+    class Failing(LocalBackend):
+        def self_play(self, *args, **kwargs):
+            raise ray.exceptions.RayTaskError("SelfPlayWorker.play", "Traceback (most recent call last):\n" * 40,
+                                              ValueError("a chunk of 0 games\nsecond line"))
+
+    config = alphazero.Config(iterations=1, games_per_iteration=2, simulations=2, train_steps=1, batch_size=8,
+                              channels=4, blocks=1)
+    with pytest.raises(RemoteError) as caught:
+        alphazero.train(config, backend=Failing())
+    assert str(caught.value) == ("SelfPlayWorker.play failed on the Ray cluster: ValueError: a chunk of 0 games")

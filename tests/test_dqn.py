@@ -72,7 +72,7 @@ def test_config_checks():
         dqn.Config(env_id="Pendulum-v1")
     with pytest.raises(ConfigError, match="gradient_steps must be a positive whole number"):
         dqn.Config(gradient_steps=0)
-    with pytest.raises(ConfigError, match="seed must be a whole number, 0 or more, got -3"):
+    with pytest.raises(ConfigError, match="seed must be a whole number from 0 to 2\\*\\*63 - 1, got -3"):
         dqn.Config(seed=-3)
 
 

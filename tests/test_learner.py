@@ -95,7 +95,7 @@ def test_the_base_checks_every_learners_shared_fields():
     for module in (reinforce, a2c, ppo, dqn):
         with pytest.raises(ConfigError, match="eval_episodes must be a positive whole number, got 0"):
             module.Config(eval_episodes=0)
-        with pytest.raises(ConfigError, match="seed must be a whole number, 0 or more, got -1"):
+        with pytest.raises(ConfigError, match="seed must be a whole number from 0 to 2\\*\\*63 - 1, got -1"):
             module.Config(seed=-1)
     assert dqn.Config(learning_starts=0).learning_starts == 0  # a count that may be 0
 

@@ -94,8 +94,8 @@ def test_bookkeeping():
     ({"solved_on": "median"}, "solved_on must be one of 'mean', 'min', got 'median'"),
     ({"max_grad_norm": 0.0}, "max_grad_norm must be a positive, finite number, got 0.0"),
     ({"ent_coef": -0.1}, "ent_coef must be a finite number >= 0, got -0.1"),
-    ({"seed": -1}, "seed must be a whole number, 0 or more, got -1"),
-    ({"seed": "0"}, "seed must be a whole number, 0 or more, got '0'"),
+    ({"seed": -1}, "seed must be a whole number from 0 to 2\\*\\*63 - 1, got -1"),
+    ({"seed": "0"}, "seed must be a whole number from 0 to 2\\*\\*63 - 1, got '0'"),
 ])
 def test_bad_config(kwargs, message):
     with pytest.raises(ConfigError, match=message):

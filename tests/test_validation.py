@@ -79,7 +79,7 @@ def test_choices_and_flags():
     (dict(channels=True), "channels must be a positive whole number, got True"),
     (dict(entropy_coef=math.inf), "entropy_coef must be a finite number >= 0, got inf"),
     (dict(holdout="0.1"), "holdout must be in [0, 1], got '0.1'"),
-    (dict(seed=-1), "seed must be a whole number, 0 or more, got -1"),
+    (dict(seed=-1), "seed must be a whole number from 0 to 2\\*\\*63 - 1, got -1"),
 ])
 def test_alphago_refuses_what_it_used_to_take(kwargs, message):
     with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
@@ -88,7 +88,7 @@ def test_alphago_refuses_what_it_used_to_take(kwargs, message):
 
 @pytest.mark.parametrize("kwargs, message", [
     (dict(gate="yes"), "gate must be True or False, got 'yes'"),
-    (dict(seed=-2), "seed must be a whole number, 0 or more, got -2"),
+    (dict(seed=-2), "seed must be a whole number from 0 to 2\\*\\*63 - 1, got -2"),
     (dict(c_puct="1.5"), "c_puct must be a positive, finite number, got '1.5'"),
     (dict(weight_decay=-1e-4), "weight_decay must be a finite number >= 0, got -0.0001"),
 ])
@@ -190,3 +190,26 @@ def test_mcts_and_ppo_refusals_are_config_errors():
         MCTS(game, RandomPlayouts(game), n_simulations=0)
     with pytest.raises(ConfigError, match="clip_eps must be a positive, finite number, got '0.2'"):
         ppo.Config(clip_eps="0.2")
+
+
+def test_a_seed_is_below_2_to_the_63_in_configs_and_on_the_command_line():
+    import argparse
+
+    from rlcourse.cli import seed_int
+    from rlcourse.validation import check_seed
+
+    assert check_seed("seed", 2**63 - 1) == seed_int(str(2**63 - 1)) == 2**63 - 1
+    for bad in (2**63, 2**64, -1, 10**5000):
+        with pytest.raises(ConfigError, match="seed must be a whole number from 0 to 2\\*\\*63 - 1"):
+            check_seed("seed", bad)
+        with pytest.raises(argparse.ArgumentTypeError, match="whole number"):
+            seed_int(str(bad) if bad < 10**100 else "1" + "0" * 5000)
+
+
+def test_a_count_of_5000_digits_is_named_by_its_length_not_written_out():
+    from rlcourse.validation import check_hidden, check_positive
+
+    with pytest.raises(ConfigError, match="got a whole number of 5001 digits$"):
+        check_positive("epochs", 10**5000)
+    with pytest.raises(ConfigError, match="got \\(16, a whole number of 5001 digits\\)"):
+        check_hidden("hidden", (16, 10**5000))
