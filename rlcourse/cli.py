@@ -142,6 +142,14 @@ def _shown(text: str) -> str:
     return shown(text)
 
 
+def _path(text: str) -> pathlib.Path:
+    """An argparse ``type`` for a file or folder: any text but a NUL character, which no file name can hold (the
+    system calls would refuse it with a ``ValueError``)."""
+    if "\x00" in text:
+        raise argparse.ArgumentTypeError(f"a path cannot hold a NUL character, got {_shown(text)}")
+    return pathlib.Path(text)
+
+
 def _plain_text(doc: str) -> str:
     """A field's docstring as help text: its first sentence, without reStructuredText's markup."""
     first = " ".join(doc.split()).split(". ")[0].rstrip(".")
@@ -191,7 +199,7 @@ def _config_flags(parser: argparse.ArgumentParser, config_class) -> None:
 
 def _run_flags(parser: argparse.ArgumentParser, name: str) -> None:
     """The flags of ``rlcourse train NAME`` that are not the config's: where the run goes and what it prints."""
-    parser.add_argument("--out", type=pathlib.Path, default=None,
+    parser.add_argument("--out", type=_path, default=None,
                         help=f"output folder (default: runs/{name}-ENV-seedSEED)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -257,9 +265,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="final evaluation games against minimax (tic-tac-toe) or alphabeta:4, from random openings "
                          "(1 ply for tic-tac-toe, 2 for Connect Four) each played twice with colours swapped, so an "
                          "even number (default: %(default)s)")
-    az.add_argument("--init", type=pathlib.Path, default=None, metavar="CHECKPOINT",
+    az.add_argument("--init", type=_path, default=None, metavar="CHECKPOINT",
                     help="continue from the network in this checkpoint (same game and size) instead of random weights")
-    az.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/alphazero-GAME-seedSEED)")
+    az.add_argument("--out", type=_path, default=None, help="output folder (default: runs/alphazero-GAME-seedSEED)")
     az.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     az.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -272,7 +280,7 @@ def _parser() -> argparse.ArgumentParser:
     start.add_argument("--random-plies", type=non_negative_int, default=0, metavar="N",
                        help="start each pair of games (colours swapped) from N random legal moves; --games must be "
                             "even (default: %(default)s, every game from the empty board)")
-    start.add_argument("--openings", type=pathlib.Path, default=None, metavar="FILE",
+    start.add_argument("--openings", type=_path, default=None, metavar="FILE",
                        help="start each pair of games from an opening of FILE (one a line: moves separated by spaces "
                             "or commas; # comments), cycled; --games must be even")
     ar.add_argument("--seed", type=seed_int, default=0, help="random seed (default: %(default)s)")
@@ -291,7 +299,7 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--seed", type=seed_int, default=0, help="random seed (default: %(default)s)")
 
     ev = commands.add_parser("evaluate", help="evaluate a saved policy by the protocol")
-    ev.add_argument("checkpoint", type=pathlib.Path, help="a policy.safetensors written by 'rlcourse train'")
+    ev.add_argument("checkpoint", type=_path, help="a policy.safetensors written by 'rlcourse train'")
     ev.add_argument("--episodes", type=positive_int, default=100, help="evaluation episodes (default: %(default)s)")
     ev.add_argument("--env", default=None, help="env id to check the checkpoint against (default: its own)")
     ev.add_argument("--seed", type=seed_int, default=2_000_000, help="seed of the evaluation env (default: %(default)s)")
@@ -314,7 +322,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="with --backend ray, the Ray cluster to join (default: a new Ray instance on 127.0.0.1)")
     sw.add_argument("--workers", type=positive_int, default=1,
                     help="with --backend local, runs side by side in processes (default: %(default)s)")
-    sw.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/sweep-ALGO-ENV)")
+    sw.add_argument("--out", type=_path, default=None, help="output folder (default: runs/sweep-ALGO-ENV)")
     sw.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
     sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
