@@ -215,7 +215,7 @@ def _import_ray(local: bool = False):
     try:
         import ray
     except ImportError:
-        raise ConfigError("the ray backend needs Ray: pip install 'ray>=2.40' (it is in the dev extra), "
+        raise ConfigError("the ray backend needs Ray: pip install 'ray>=2.52' (it is in the dev extra), "
                           "or use --backend local") from None
     return ray
 

@@ -8,7 +8,9 @@ config and the package version. It is
 * loaded without unpickling anything: a safetensors file is a JSON header and raw
   tensor bytes, so loading a checkpoint from a stranger never runs code from it
   (``torch.load`` of a pickle can, and its ``weights_only`` guard has had holes:
-  CVE-2025-32434, CVE-2026-24747);
+  CVE-2025-32434, fixed in torch 2.6.0, and CVE-2026-24747, a memory corruption
+  in the ``weights_only`` unpickler fixed in 2.10.0, per NVD,
+  https://nvd.nist.gov/vuln/detail/CVE-2026-24747);
 * written atomically (:func:`rlcourse.files.write_atomic`): to a temporary file in
   the same folder, flushed to disk, renamed over the target, then the folder itself
   flushed, so a crash never leaves half a checkpoint where a good one was;
