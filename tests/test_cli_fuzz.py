@@ -28,6 +28,7 @@ unless ``RLCOURSE_FUZZ_RANDOM=1``. ``benchmarks/RESULTS.md`` records a long run.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import os
@@ -91,18 +92,6 @@ def mixed(flags):
     return st.lists(st.one_of(*flags, st.lists(junk, max_size=1)), max_size=5).map(lambda parts: sum(parts, []))
 
 
-reinforce_flags = [flag("--env", env), flag("--seed", small_number), flag("--max-episodes", small_number),
-                   flag("--total-steps", small_number), flag("--solved-after", small_number),
-                   flag("--solved-on", st.sampled_from(["min", "mean", "max"])),
-                   flag("--gamma", gamma), flag("--lr", small_number), flag("--hidden", hidden),
-                   flag("--ent-coef", small_number), flag("--max-grad-norm", grad_norm),
-                   st.just(["--no-stop"]), flag("--out", path), st.just(["--json"])]
-actor_critic_flags = [flag("--env", env), flag("--seed", small_number), flag("--total-steps", small_number),
-                      flag("--gamma", gamma), flag("--lr", small_number), flag("--hidden", hidden),
-                      flag("--num-envs", small_number), flag("--clip-eps", small_number),
-                      flag("--minibatch-size", small_number), flag("--ent-coef", small_number),
-                      flag("--max-grad-norm", grad_norm), st.just(["--no-stop"]), flag("--out", path),
-                      st.just(["--json"])]
 alphazero_flags = [flag("--game", game), flag("--seed", small_number), flag("--budget", small_number),
                    flag("--simulations", small_number), flag("--workers", st.sampled_from(["1", "0", "x"])),
                    flag("--lr", small_number), flag("--eval-games", small_number), flag("--init", path),
@@ -135,8 +124,6 @@ SMALL = {"max_episodes": "2", "total_steps": "40", "learning_starts": "8", "batc
 
 
 def learner_budget(algo: str) -> list[str]:
-    import dataclasses
-
     names = {f.name for f in dataclasses.fields(LEARNERS[algo].config)}
     return [*(part for key, value in SMALL.items() if key in names for part in ("--" + key.replace("_", "-"), value)),
             "--no-progress"]
@@ -144,8 +131,6 @@ def learner_budget(algo: str) -> list[str]:
 
 def learner_flags(algo: str) -> list:
     """Every config flag of ``algo``, each with edge numbers; the common ones with their own values."""
-    import dataclasses
-
     from rlcourse.validation import field_types
 
     flags = [flag("--env", env), flag("--out", path), st.just(["--json"])]
@@ -164,7 +149,7 @@ def learner_flags(algo: str) -> list:
 
 
 SWEEP_BUDGET = {algo: ",".join(f"{k}={v}" for k, v in SMALL.items()
-                               if k in {f.name for f in __import__("dataclasses").fields(LEARNERS[algo].config)}
+                               if k in {f.name for f in dataclasses.fields(LEARNERS[algo].config)}
                                and k in ("max_episodes", "total_steps")) for algo in env_learners()}
 # one seed, one process, this machine; the work bounded by --set
 
