@@ -154,7 +154,9 @@ def load_policy(path, env_id: str | None = None) -> tuple[torch.nn.Module, dict]
         if expected != found:
             wrong = sorted(set(expected) ^ set(found)) or sorted(k for k in expected if expected[k] != found[k])
             raise ValueError(f"its tensors do not have the shapes its record gives (first: {wrong[0][:60]!r})")
-        policy.load_state_dict(tensors, assign=True)
+        # fresh, aligned copies (a file's tensors can sit at any offset, which changes the CPU's kernels' last bits)
+        policy.load_state_dict({k: v.clone(memory_format=torch.contiguous_format) for k, v in tensors.items()},
+                               assign=True)
         if _holds_meta(policy):  # state the file does not hold (none of ours has any): build it for real
             policy = cls(**payload["policy_kwargs"])
             policy.load_state_dict(tensors)
