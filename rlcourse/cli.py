@@ -523,6 +523,10 @@ def _evaluate(args) -> dict:
     from rlcourse.evaluation import evaluate
 
     torch.set_num_threads(1)
+    if args.env is not None:
+        from rlcourse.envs import check_env_id
+
+        check_env_id(args.env)  # an unknown id (or none, '') is said as such, not as another env's checkpoint
     policy, meta = load_policy(args.checkpoint, env_id=args.env)
     if meta.get("algo") == "alphazero":
         raise CheckpointError(f"{str(args.checkpoint)!r} is a board-game agent ({meta.get('env_id')}); evaluate it "

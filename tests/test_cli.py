@@ -564,3 +564,17 @@ def test_a_malformed_ray_address_is_refused_before_ray_starts(address, command, 
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1, err
     assert "--address must be auto, HOST:PORT or ray://HOST:PORT (a Ray cluster you trust)" in err[0]
+
+
+def test_evaluate_with_an_empty_env_id_says_the_id_is_unknown(tmp_path, capsys):
+    # found by the fuzz test: "holds a policy for CartPole-v1, not ; ... train one for " (a blank env id)
+    path = save(tmp_path / "p.safetensors", CategoricalPolicy(4, 2), algo="reinforce", env_id="CartPole-v1")
+    assert main(["evaluate", str(path), "--env", ""]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown environment id ''" in err[0]
+
+
+def test_a_path_with_a_nul_character_is_one_line(capsys):
+    assert main(["evaluate", "a\x00b.safetensors"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a path cannot hold a NUL character" in err[0]
