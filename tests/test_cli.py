@@ -575,6 +575,6 @@ def test_evaluate_with_an_empty_env_id_says_the_id_is_unknown(tmp_path, capsys):
 
 
 def test_a_path_with_a_nul_character_is_one_line(capsys):
-    assert main(["evaluate", "a\x00b.safetensors"]) == 2
+    assert main(["train", "reinforce", "--max-episodes", "1", "--no-progress", "--out", "runs/a\x00b"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "a path cannot hold a NUL character" in err[0]
