@@ -72,7 +72,7 @@ def test_non_negative_int_takes_zero_not_below():
 
     report = load_report()
     assert report.non_negative_int("0") == 0
-    with pytest.raises(argparse.ArgumentTypeError, match=">= 0, got -1"):
+    with pytest.raises(argparse.ArgumentTypeError, match="0 or more, got -1"):
         report.non_negative_int("-1")
 
 
