@@ -3,7 +3,7 @@
     python benchmarks/cli_fuzz.py [--cases 2000]
 
 Runs ``tests/test_cli_fuzz.py`` under pytest with ``RLCOURSE_FUZZ_CASES`` cases and
-``RLCOURSE_FUZZ_RANDOM=1`` (the test command itself replays the same 120 cases on every
+``RLCOURSE_FUZZ_RANDOM=1`` (the test command itself replays the same 50 cases on every
 run), reads Hypothesis' statistics, prints a table and writes it to benchmarks/RESULTS.md.
 A failure is printed in full by pytest (Hypothesis shrinks it to a small argument list).
 """

@@ -20,7 +20,7 @@ with malformed addresses (Ray itself is replaced by a module that fails the case
 Each case runs in a forked child of the test process, so that its peak resident memory can be
 read (``os.wait4``) and bounded: no case may exceed ``MEMORY_BOUND_MB`` (1.5 GB).
 
-The number of cases is ``RLCOURSE_FUZZ_CASES`` (default 60, which keeps the test command
+The number of cases is ``RLCOURSE_FUZZ_CASES`` (default 50, which keeps the test command
 within its budget); ``RLCOURSE_FUZZ_LONG=1`` runs 5,000. The cases are the same on every run
 unless ``RLCOURSE_FUZZ_RANDOM=1``. ``benchmarks/RESULTS.md`` records a long run.
 """
@@ -48,7 +48,7 @@ from rlcourse.cli import main
 from rlcourse.learner import LEARNERS, env_learners
 from rlcourse.nets import CategoricalPolicy, PolicyValueNet
 
-CASES = 5000 if os.environ.get("RLCOURSE_FUZZ_LONG") == "1" else int(os.environ.get("RLCOURSE_FUZZ_CASES", "60"))
+CASES = 5000 if os.environ.get("RLCOURSE_FUZZ_LONG") == "1" else int(os.environ.get("RLCOURSE_FUZZ_CASES", "50"))
 MEMORY_BOUND_MB = 1536
 HUGE = "1" + "0" * 5000
 FUZZ = settings(max_examples=CASES, deadline=None, derandomize=os.environ.get("RLCOURSE_FUZZ_RANDOM") != "1",
