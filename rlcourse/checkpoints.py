@@ -8,7 +8,9 @@ config and the package version. It is
 * loaded without unpickling anything: a safetensors file is a JSON header and raw
   tensor bytes, so loading a checkpoint from a stranger never runs code from it
   (``torch.load`` of a pickle can, and its ``weights_only`` guard has had holes:
-  CVE-2025-32434, CVE-2026-24747);
+  CVE-2025-32434, fixed in torch 2.6.0, and CVE-2026-24747, a memory corruption
+  in the ``weights_only`` unpickler fixed in 2.10.0, per NVD,
+  https://nvd.nist.gov/vuln/detail/CVE-2026-24747);
 * written atomically (:func:`rlcourse.files.write_atomic`): to a temporary file in
   the same folder, flushed to disk, renamed over the target, then the folder itself
   flushed, so a crash never leaves half a checkpoint where a good one was;
@@ -38,13 +40,15 @@ from rlcourse.errors import CheckpointError, ConfigError
 from rlcourse.files import write_atomic
 from rlcourse.learner import LEARNERS
 
-__all__ = ["FORMAT", "SUFFIX", "save", "load", "load_policy", "policy_classes", "shipped_agent"]
+__all__ = ["FORMAT", "SUFFIX", "save", "load", "load_policy", "check_fits_env", "policy_classes", "shipped_agent"]
 
 FORMAT = "rlcourse-checkpoint"
 FORMAT_VERSION = 2
 """Version 1 was a ``torch.save`` pickle (rlcourse before safetensors); this version does not read it."""
 SUFFIX = ".safetensors"
 """The file name ending of checkpoints that ``rlcourse train`` writes."""
+MAX_RECORD = 1_000_000
+"""The longest record read (characters of JSON); ours are a few kilobytes."""
 _RECORD = {"algo": str, "env_id": str, "policy_class": str, "policy_kwargs": dict, "config": dict, "extra": dict}
 """The keys of a checkpoint's record and their JSON types."""
 
@@ -104,9 +108,13 @@ def load(path, env_id: str | None = None) -> dict:
     if header.get("format_version") != str(FORMAT_VERSION):
         raise CheckpointError(f"{name} has checkpoint format {header.get('format_version')}; this rlcourse "
                               f"{__version__} reads format {FORMAT_VERSION}")
+    text = header.get("record", "")
+    if len(text) > MAX_RECORD:
+        raise CheckpointError(f"{name} is a damaged rlcourse checkpoint: its record is {len(text)} characters "
+                              f"long, more than the {MAX_RECORD} read")
     try:
-        record = json.loads(header.get("record", ""))
-    except ValueError:
+        record = json.loads(text)
+    except (ValueError, RecursionError):  # not JSON, or nested deeper than Python's stack
         record = None
     missing = [k for k, kind in _RECORD.items() if not isinstance((record or {}).get(k), kind)]
     if not isinstance(record, dict) or missing:
@@ -137,14 +145,54 @@ def load_policy(path, env_id: str | None = None) -> tuple[torch.nn.Module, dict]
     if cls is None:
         raise CheckpointError(f"{str(path)!r} holds a {payload['policy_class']!r}, which this rlcourse cannot "
                               f"rebuild (known: {', '.join(known)})")
+    tensors = payload["state_dict"]
     try:
-        policy = cls(**payload["policy_kwargs"])
-        policy.load_state_dict(payload["state_dict"])
-    except (TypeError, KeyError, RuntimeError, ValueError) as err:  # ConfigError is a ValueError
-        reason = (str(err).splitlines() or [type(err).__name__])[0]
+        with torch.device("meta"):  # nothing allocated: the record's sizes cannot ask for more than the file holds
+            policy = cls(**payload["policy_kwargs"])
+        expected = {k: (tuple(v.shape), v.dtype) for k, v in policy.state_dict().items()}
+        found = {k: (tuple(v.shape), v.dtype) for k, v in tensors.items()}
+        if expected != found:
+            wrong = sorted(set(expected) ^ set(found)) or sorted(k for k in expected if expected[k] != found[k])
+            raise ValueError(f"its tensors do not have the shapes its record gives (first: {wrong[0][:60]!r})")
+        # fresh, aligned copies (a file's tensors can sit at any offset, which changes the CPU's kernels' last bits)
+        policy.load_state_dict({k: v.clone(memory_format=torch.contiguous_format) for k, v in tensors.items()},
+                               assign=True)
+        if _holds_meta(policy):  # state the file does not hold (none of ours has any): build it for real
+            policy = cls(**payload["policy_kwargs"])
+            policy.load_state_dict(tensors)
+    except (TypeError, KeyError, RuntimeError, ValueError, OverflowError, RecursionError) as err:
+        reason = (str(err).splitlines() or [type(err).__name__])[0][:200]  # ConfigError is a ValueError
         raise CheckpointError(f"{str(path)!r} does not match a {cls.__name__}: {reason}") from None
     policy.eval()
     return policy, payload
+
+
+def check_fits_env(policy: torch.nn.Module, env_id: str, path="the checkpoint") -> None:
+    """Refuse a policy whose input size or actions (its ``obs_dim``, ``n_actions``, ``act_dim``, those of the three
+    it has) are not those of ``env_id``'s spaces: a :class:`~rlcourse.errors.CheckpointError` naming both, rather than a shape error in
+    the first forward pass."""
+    from rlcourse.envs import make_env
+
+    env = make_env(env_id)
+    try:
+        obs_space, act_space = env.observation_space, env.action_space
+    finally:
+        env.close()
+    wanted = {"obs_dim": int(obs_space.shape[0]) if len(obs_space.shape or ()) == 1 else None,
+              "n_actions": int(act_space.n) if hasattr(act_space, "n") else None,
+              "act_dim": int(act_space.shape[0]) if not hasattr(act_space, "n") and len(act_space.shape or ()) == 1
+              else None}
+    for key, value in wanted.items():
+        held = getattr(policy, key, value)  # a network without the attribute says nothing about it
+        if held != value:
+            raise CheckpointError(f"{str(path)!r} holds a policy with {key}={held}, but {env_id} has "
+                                  f"{key}={value}; evaluate it on the env it was trained on")
+
+
+def _holds_meta(module: torch.nn.Module) -> bool:
+    """Whether a tensor of ``module`` (a parameter, a buffer or a plain attribute) is still on the meta device."""
+    return any(isinstance(v, torch.Tensor) and v.is_meta
+               for m in module.modules() for v in (*vars(m).values(), *m.parameters(False), *m.buffers(False)))
 
 
 def shipped_agent(game_name: str) -> pathlib.Path:

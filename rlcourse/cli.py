@@ -39,45 +39,78 @@ import sys
 
 from rlcourse.errors import RLCourseError
 
-__all__ = ["main", "positive_int", "non_negative_int"]
+__all__ = ["main", "positive_int", "non_negative_int", "seed_int"]
 
 
-def _whole_number(text: str, least: int) -> int:
-    """An argparse ``type``'s whole number >= ``least``; anything else is an :class:`argparse.ArgumentTypeError`,
-    which argparse reports as the usage and one ``error:`` line, exit status 2."""
+_MOST_DIGITS = 30
+"""The longest whole number read (2**63 - 1 has 19 digits; the check says so for 20 to 30); longer text is refused
+before ``int`` reads it (Python's ``int`` refuses 4,301 digits or more)."""
+
+
+def _whole_number(text: str, check) -> int:
+    """An argparse ``type``'s whole number, checked by ``check`` of :mod:`rlcourse.validation` (the configs' own
+    rule); anything else is an :class:`argparse.ArgumentTypeError`, which argparse reports as the usage and one
+    ``error:`` line, exit status 2."""
+    from rlcourse.errors import ConfigError, shown
+
+    digits = text.strip().lstrip("+-")
+    if len(digits) > _MOST_DIGITS and digits.isascii() and digits.isdigit():
+        raise argparse.ArgumentTypeError(f"expected a whole number below 2**63, got a number of {len(digits)} "
+                                         f"digits")
     try:
-        value = int(text)
+        value = int(text) if len(text) <= 4 * _MOST_DIGITS else None
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < least:
-        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {value}" if least == 1 else
-                                         f"expected a whole number >= {least}, got {value}")
-    return value
+        value = None
+    if value is None:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {shown(text)}")
+    try:
+        return check("", value)
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError("expected " + str(err).split(" must be ", 1)[1]) from None
 
 
 def positive_int(text: str) -> int:
-    """An argparse ``type`` for a count (games, episodes, simulations): a whole number >= 1; the command line's and
-    the benchmark scripts' alike.
+    """An argparse ``type`` for a count (games, episodes, simulations): a whole number from 1 to 2**63 - 1; the
+    command line's and the benchmark scripts' alike.
 
     >>> positive_int("0")
     Traceback (most recent call last):
     argparse.ArgumentTypeError: expected a positive whole number, got 0
     """
-    return _whole_number(text, 1)
+    from rlcourse.validation import check_positive
+
+    return _whole_number(text, check_positive)
 
 
 def non_negative_int(text: str) -> int:
-    """An argparse ``type`` for a seed: a whole number >= 0 (NumPy refuses negative seeds)."""
-    return _whole_number(text, 0)
+    """An argparse ``type`` for a count that may be 0: a whole number from 0 to 2**63 - 1."""
+    from rlcourse.validation import check_non_negative
+
+    return _whole_number(text, check_non_negative)
+
+
+def seed_int(text: str) -> int:
+    """An argparse ``type`` for a seed: :func:`rlcourse.validation.check_seed`'s rule, a whole number from 0 to
+    2**63 - 1 (NumPy refuses negative seeds; torch's ``manual_seed`` overflows at 2**64).
+
+    >>> seed_int("18446744073709551616")
+    Traceback (most recent call last):
+    argparse.ArgumentTypeError: expected a whole number from 0 to 2**63 - 1, got 18446744073709551616
+    """
+    from rlcourse.validation import check_seed
+
+    return _whole_number(text, check_seed)
 
 
 def _finite_float(text: str) -> float:
+    from rlcourse.errors import shown
+
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a number, got {shown(text)}") from None
     if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {shown(text)}")
     return value
 
 
@@ -89,7 +122,7 @@ def _finite_or_none(text: str) -> float | None:
     try:
         return _finite_float(text)
     except argparse.ArgumentTypeError:
-        raise argparse.ArgumentTypeError(f"expected a finite number or none, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a finite number or none, got {_shown(text)}") from None
 
 
 def _positive_seconds(text: str) -> float:
@@ -100,11 +133,30 @@ def _positive_seconds(text: str) -> float:
 
 
 def _sizes(text: str) -> tuple[int, ...]:
-    """Layer sizes, ``16,16`` or (as ``sweep --set`` writes them) ``16x16``."""
+    """Layer sizes, ``16,16`` or (as ``sweep --set`` writes them) ``16x16``; each a whole number of at most 30
+    digits (the config checks the rest: :func:`rlcourse.validation.check_hidden`)."""
+    parts = text.replace("x", ",").split(",")
     try:
-        return tuple(int(h) for h in text.replace("x", ",").split(","))
+        if any(len(h.strip()) > _MOST_DIGITS for h in parts):
+            raise ValueError
+        return tuple(int(h) for h in parts)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected sizes separated by commas such as 16,16, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected sizes separated by commas such as 16,16 (each below 2**63), got "
+                                         f"{_shown(text)}") from None
+
+
+def _shown(text: str) -> str:
+    from rlcourse.errors import shown
+
+    return shown(text)
+
+
+def _path(text: str) -> pathlib.Path:
+    """An argparse ``type`` for a file or folder: any text but a NUL character, which no file name can hold (the
+    system calls would refuse it with a ``ValueError``)."""
+    if "\x00" in text:
+        raise argparse.ArgumentTypeError(f"a path cannot hold a NUL character, got {_shown(text)}")
+    return pathlib.Path(text)
 
 
 def _plain_text(doc: str) -> str:
@@ -145,7 +197,8 @@ def _config_flags(parser: argparse.ArgumentParser, config_class) -> None:
                 parser.add_argument(alias, dest=name, action="store_const", const=False, default=argparse.SUPPRESS,
                                     help=alias_help)
             continue
-        parse = {int: non_negative_int if name in config_class.counts_from_zero else positive_int,
+        parse = {int: seed_int if name == "seed" else non_negative_int if name in config_class.counts_from_zero
+                 else positive_int,
                  float: _finite_float, float | None: _finite_or_none, tuple[int, ...]: _sizes, str: str}.get(kind)
         if parse is None:
             raise TypeError(f"{config_class.__qualname__}.{name}: no command-line flag for a field of type {kind}")
@@ -155,7 +208,7 @@ def _config_flags(parser: argparse.ArgumentParser, config_class) -> None:
 
 def _run_flags(parser: argparse.ArgumentParser, name: str) -> None:
     """The flags of ``rlcourse train NAME`` that are not the config's: where the run goes and what it prints."""
-    parser.add_argument("--out", type=pathlib.Path, default=None,
+    parser.add_argument("--out", type=_path, default=None,
                         help=f"output folder (default: runs/{name}-ENV-seedSEED, or the first of its -2, -3, ... "
                              f"that holds no run)")
     parser.add_argument("--overwrite", action="store_true", help="replace the run that the output folder holds")
@@ -214,7 +267,7 @@ def _parser() -> argparse.ArgumentParser:
 
     az = algos.add_parser("alphazero", help=LEARNERS["alphazero"].help)
     az.add_argument("--game", choices=list(GAMES), default="tictactoe", help="the game (default: %(default)s)")
-    az.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default: %(default)s)")
+    az.add_argument("--seed", type=seed_int, default=0, help="random seed (default: %(default)s)")
     az.add_argument("--budget", type=positive_int, default=None, metavar="ITERATIONS",
                     help="self-play iterations (default: the game's preset)")
     az.add_argument("--simulations", type=positive_int, default=None, help="MCTS simulations per self-play move")
@@ -228,9 +281,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="final evaluation games against minimax (tic-tac-toe) or alphabeta:4, from random openings "
                          "(1 ply for tic-tac-toe, 2 for Connect Four) each played twice with colours swapped, so an "
                          "even number (default: %(default)s)")
-    az.add_argument("--init", type=pathlib.Path, default=None, metavar="CHECKPOINT",
+    az.add_argument("--init", type=_path, default=None, metavar="CHECKPOINT",
                     help="continue from the network in this checkpoint (same game and size) instead of random weights")
-    az.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: "
+    az.add_argument("--out", type=_path, default=None, help="output folder (default: "
                     "runs/alphazero-GAME-seedSEED, or the first of its -2, -3, ... that holds no run)")
     az.add_argument("--overwrite", action="store_true", help="replace the run that the output folder holds")
     az.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
@@ -245,14 +298,15 @@ def _parser() -> argparse.ArgumentParser:
     start.add_argument("--random-plies", type=non_negative_int, default=0, metavar="N",
                        help="start each pair of games (colours swapped) from N random legal moves; --games must be "
                             "even (default: %(default)s, every game from the empty board)")
-    start.add_argument("--openings", type=pathlib.Path, default=None, metavar="FILE",
+    start.add_argument("--openings", type=_path, default=None, metavar="FILE",
                        help="start each pair of games from an opening of FILE (one a line: moves separated by spaces "
                             "or commas; # comments), cycled; --games must be even")
-    ar.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default: %(default)s)")
+    ar.add_argument("--seed", type=seed_int, default=0, help="random seed (default: %(default)s)")
     ar.add_argument("--simulations", type=positive_int, default=None,
                     help="MCTS simulations per move of a network player (default: 64 for tic-tac-toe, 256 for "
                          "Connect Four)")
     ar.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
+    ar.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
     pl = commands.add_parser("play", help="play against the trained agent in the terminal")
     pl.add_argument("game", choices=list(GAMES), help="the game")
@@ -260,14 +314,15 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--second", action="store_true", help="let the agent move first")
     pl.add_argument("--simulations", type=positive_int, default=None,
                     help="the agent's simulations per move (default: 64 for tic-tac-toe, 256 for Connect Four)")
-    pl.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default: %(default)s)")
+    pl.add_argument("--seed", type=seed_int, default=0, help="random seed (default: %(default)s)")
 
     ev = commands.add_parser("evaluate", help="evaluate a saved policy by the protocol")
-    ev.add_argument("checkpoint", type=pathlib.Path, help="a policy.safetensors written by 'rlcourse train'")
+    ev.add_argument("checkpoint", type=_path, help="a policy.safetensors written by 'rlcourse train'")
     ev.add_argument("--episodes", type=positive_int, default=100, help="evaluation episodes (default: %(default)s)")
     ev.add_argument("--env", default=None, help="env id to check the checkpoint against (default: its own)")
-    ev.add_argument("--seed", type=non_negative_int, default=2_000_000, help="seed of the evaluation env (default: %(default)s)")
+    ev.add_argument("--seed", type=seed_int, default=2_000_000, help="seed of the evaluation env (default: %(default)s)")
     ev.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
+    ev.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
     sw = commands.add_parser("sweep", help="train a learner on a grid of seeds x settings (or an ablation of "
                                            "variants) and tabulate the runs")
@@ -285,7 +340,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="with --backend ray, the Ray cluster to join (default: a new Ray instance on 127.0.0.1)")
     sw.add_argument("--workers", type=positive_int, default=1,
                     help="with --backend local, runs side by side in processes (default: %(default)s)")
-    sw.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: runs/sweep-ALGO-ENV); "
+    sw.add_argument("--out", type=_path, default=None, help="output folder (default: runs/sweep-ALGO-ENV); "
                     "the runs it holds already, by this version with the same config, are kept and skipped")
     sw.add_argument("--overwrite", action="store_true", help="run every run again, replacing the ones kept")
     sw.add_argument("--json", action="store_true", help="print a JSON summary as the last line of stdout")
@@ -300,6 +355,19 @@ def _seeds(text: str) -> list[int]:
         return parse_seeds(text)
     except RLCourseError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _check_workers(workers: int | None) -> None:
+    """``--workers`` of the local backend: at most this machine's CPUs (more processes only queue for them, each
+    with its own copy of the work in memory)."""
+    import os
+
+    from rlcourse.errors import ConfigError
+
+    cpus = os.cpu_count() or 1
+    if workers is not None and workers > cpus:
+        raise ConfigError(f"--workers {workers} is more than this machine's {cpus} CPUs; use --workers {cpus} or "
+                          f"fewer, or --backend ray --address ADDR for a cluster's")
 
 
 def _sweep(args) -> dict:
@@ -319,6 +387,8 @@ def _sweep(args) -> dict:
                     lambda key: f"--set {key} is given twice; list all its values in one: --set {key}=V1,V2,...")
     variants = once((parse_variant(args.algo, text) for text in args.variants),
                     lambda name: f"--variant {name} is given twice")
+    if args.backend == "local":
+        _check_workers(args.workers)
     out = args.out or pathlib.Path("runs") / f"sweep-{args.algo}-{args.env}"
     result = sweep(args.algo, args.env, args.seeds, settings, out, backend=args.backend, workers=args.workers,
                    address=args.address, progress=not args.no_progress, variants=variants or None,
@@ -334,6 +404,8 @@ def _config(args):
     if args.algo == "alphazero":
         from rlcourse import alphazero
 
+        if args.backend == "local":
+            _check_workers(args.workers)
         given = {k: v for k, v in {"iterations": args.budget, "simulations": args.simulations,
                                    "workers": args.workers, "lr": args.lr}.items() if v is not None}
         return alphazero, alphazero.Config(game=args.game, seed=args.seed,
@@ -412,7 +484,8 @@ def _arena(args) -> dict:
     game = make_game(args.game)
     openings = None if args.openings is None else _read_openings(args.openings)
     a, b = make_player(args.player_a, game, args.simulations), make_player(args.player_b, game, args.simulations)
-    result = arena(game, a, b, games=args.games, seed=args.seed, random_plies=args.random_plies, openings=openings)
+    result = arena(game, a, b, games=args.games, seed=args.seed, random_plies=args.random_plies, openings=openings,
+                   progress=not args.no_progress)
     if not args.json:
         start = (f" from {args.random_plies} random plies" if args.random_plies else
                  f" from the openings of {args.openings}" if openings else "")
@@ -446,10 +519,11 @@ def _play(args, input_fn=None) -> dict:
             if text.lower() in ("q", "quit", "exit"):
                 print("bye")
                 return {"game": game.name, "result": "quit"}
-            action = int(text) if text.isascii() and text.isdigit() else -1  # "-1", "²", "" or "abc": not a move
+            # "-1", "²", "", "abc" or 5,000 digits (which int() refuses): not a move
+            action = int(text) if text.isascii() and text.isdigit() and len(text) <= 3 else -1
             if not (0 <= action < game.n_actions and game.legal_mask(state)[action]):
                 legal = " ".join(str(a) for a in game.legal_actions(state))
-                print(f"{text!r} is not a legal move here; type one of {legal}, or q to quit")
+                print(f"{_shown(text)} is not a legal move here; type one of {legal}, or q to quit")
                 continue
             state = game.next_state(state, action)
         else:
@@ -480,16 +554,22 @@ def _train(args) -> dict:
 def _evaluate(args) -> dict:
     import torch
 
-    from rlcourse.checkpoints import load_policy
+    from rlcourse.checkpoints import check_fits_env, load_policy
     from rlcourse.errors import CheckpointError
     from rlcourse.evaluation import evaluate
 
     torch.set_num_threads(1)
+    if args.env is not None:
+        from rlcourse.envs import check_env_id
+
+        check_env_id(args.env)  # an unknown id (or none, '') is said as such, not as another env's checkpoint
     policy, meta = load_policy(args.checkpoint, env_id=args.env)
     if meta.get("algo") == "alphazero":
         raise CheckpointError(f"{str(args.checkpoint)!r} is a board-game agent ({meta.get('env_id')}); evaluate it "
                               f"in the arena: rlcourse arena --game {meta.get('env_id')} {args.checkpoint} alphabeta:4")
-    result = evaluate(policy.mode, meta["env_id"], episodes=args.episodes, seed=args.seed)
+    check_fits_env(policy, meta["env_id"], args.checkpoint)
+    result = evaluate(policy.mode, meta["env_id"], episodes=args.episodes, seed=args.seed,
+                      progress=not args.no_progress)
     summary = {"checkpoint": str(args.checkpoint), "algo": meta["algo"], "env": meta["env_id"],
                "mean_return": result.mean, "std_return": result.std, "episodes": result.episodes}
     if not args.json:
@@ -544,6 +624,10 @@ def _dispatch(args, terminated: list) -> int:
     except OSError as err:  # a file or folder that cannot be read or written
         where = f" ({err.filename})" if err.filename else ""
         print(f"rlcourse: error: {_one_line(str(err.strerror or err) + where)}", file=sys.stderr)
+        return 2
+    except MemoryError:  # a size that passed the checks and still did not fit
+        print("rlcourse: error: out of memory; use smaller sizes (--hidden, --buffer-size, --num-envs, "
+              "--episodes) or a machine with more memory", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, EOFError) as err:
         how = "terminated (SIGTERM)" if terminated[0] else "interrupted"
