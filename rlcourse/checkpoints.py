@@ -122,8 +122,9 @@ def policy_classes() -> dict[str, type]:
     """The network classes a checkpoint can hold, by class name: those of the learners in
     :data:`rlcourse.learner.LEARNERS`.
 
-    >>> sorted(policy_classes())
-    ['ActorCritic', 'CategoricalPolicy', 'PolicyValueNet', 'QNetwork']
+    >>> sorted(policy_classes())  # doctest: +NORMALIZE_WHITESPACE
+    ['ActorCritic', 'CategoricalPolicy', 'DeterministicActor', 'PolicyValueNet', 'QNetwork',
+     'SquashedGaussianActor']
     """
     classes = (spec.network_class() for spec in LEARNERS.values())
     return {cls.__name__: cls for cls in classes}

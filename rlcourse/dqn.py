@@ -52,7 +52,7 @@ from rlcourse.exploration import epsilon_greedy_action, linear_schedule
 from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.learner import LearnerConfig, LearnerResult
 from rlcourse.nets import QNetwork
-from rlcourse.replay import ReplayBuffer
+from rlcourse.replay import ReplayBuffer, VectorRecorder
 from rlcourse.validation import check_unit_interval, discrete_actions, flat_observations
 
 __all__ = ["Config", "Result", "train", "td_target", "double_q_target", "update_target", "dqn_loss"]
@@ -250,8 +250,7 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
     result = Result(q_net, config)
     N = config.num_envs
     obs, _ = envs.reset()
-    resetting = np.zeros(N, dtype=bool)  # this env's next step is an autoreset (see rlcourse.rollouts)
-    running_return = np.zeros(N)
+    recorder = VectorRecorder(buffer, N)
     actor = q_net.numpy_actor()
     next_train = max(config.learning_starts, config.batch_size)
 
@@ -263,14 +262,7 @@ def train(config: Config, callback: Callable[[Result], None] | None = None) -> R
         result.env_steps += N
 
         # 2. Store the real transitions (not the autoreset steps), and the episode statistics.
-        real = ~resetting
-        buffer.add(obs[real], actions[real], rewards[real], next_obs[real], terminated[real], truncated[real])
-        running_return += np.where(real, rewards, 0.0)
-        resetting = terminated | truncated
-        for n in np.flatnonzero(resetting):
-            result.episode_returns.append(float(running_return[n]))
-            result.episode_steps.append(result.env_steps)
-        running_return[resetting] = 0.0
+        recorder.record(result, obs, actions, rewards, next_obs, terminated, truncated)
         obs = next_obs
 
         # 3. A burst of gradient steps, on batches drawn all at once and converted to tensors once.

@@ -33,6 +33,7 @@ __all__ = [
     "discrete_actions",
     "flat_observations",
     "action_kind",
+    "continuous_actions",
     "check_env_spaces",
     "CartPoleRandomization",
 ]
@@ -140,12 +141,38 @@ def action_kind(space: gym.Space, env_id: str, algo: str) -> dict:
     raise UnsupportedSpaceError(f"{algo} here needs a Discrete or a flat Box action space, but {env_id} has {space}")
 
 
+def continuous_actions(space: gym.Space, env_id: str, algo: str,
+                       discrete_alternatives: tuple[str, ...] = ("dqn", "ppo")) -> int:
+    """Return the size of a flat, bounded ``Box`` action space, or explain the refusal in one line; a Discrete
+    space is refused with a pointer to the ``discrete_alternatives``.
+
+    >>> continuous_actions(gym.spaces.Discrete(2), "CartPole-v1", "SAC")  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    rlcourse.errors.UnsupportedSpaceError: SAC needs a continuous (Box) action space (its actor outputs real
+    numbers), but CartPole-v1 has discrete actions, Discrete(2); train DQN or PPO instead: rlcourse train dqn
+    --env CartPole-v1
+    """
+    if isinstance(space, gym.spaces.Discrete):
+        names = " or ".join(name.upper() for name in discrete_alternatives)
+        raise UnsupportedSpaceError(
+            f"{algo} needs a continuous (Box) action space (its actor outputs real numbers), but {env_id} has "
+            f"discrete actions, {space}; train {names} instead: rlcourse train {discrete_alternatives[0]} "
+            f"--env {env_id}")
+    if (isinstance(space, gym.spaces.Box) and len(space.shape) == 1 and np.all(np.isfinite(space.low))
+            and np.all(np.isfinite(space.high))):
+        return int(space.shape[0])
+    raise UnsupportedSpaceError(f"{algo} here needs a flat Box action space with finite bounds, but {env_id} "
+                                f"has {space}; rescale it with gymnasium.wrappers.RescaleAction first")
+
+
 @functools.lru_cache(maxsize=None)
-def check_env_spaces(env_id: str, algo: str, discrete_only: bool, continuous_alternative: str | None = None) -> None:
+def check_env_spaces(env_id: str, algo: str, discrete_only: bool, continuous_alternative: str | None = None,
+                     continuous_only: bool = False) -> None:
     """The env must exist, observe a flat vector, and act in a space the algorithm supports.
 
     ``continuous_alternative`` names the learner to use instead when a ``discrete_only``
-    algorithm meets continuous actions (see :func:`discrete_actions`).
+    algorithm meets continuous actions (see :func:`discrete_actions`); a ``continuous_only`` one refuses
+    discrete actions (:func:`continuous_actions`).
 
     Checking the spaces means making the env once; the answer is kept per env id, so
     that making a config again (a sweep makes dozens) costs nothing. A refusal is not
@@ -157,6 +184,8 @@ def check_env_spaces(env_id: str, algo: str, discrete_only: bool, continuous_alt
         flat_observations(env.observation_space, env_id, algo)
         if discrete_only:
             discrete_actions(env.action_space, env_id, algo, continuous_alternative)
+        elif continuous_only:
+            continuous_actions(env.action_space, env_id, algo)
         else:
             action_kind(env.action_space, env_id, algo)
     finally:

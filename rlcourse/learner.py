@@ -1,6 +1,6 @@
 r"""The learner contract: what every learner's config and result share, and the registry of learners.
 
-A *learner* (REINFORCE, A2C, PPO, DQN) is one module holding
+A *learner* (REINFORCE, A2C, PPO, DQN, DDPG, TD3, SAC) is one module holding
 
 * a ``Config``, a dataclass that subclasses :class:`LearnerConfig`: the shared
   fields (seed, :math:`\gamma`, learning rate, network size, budget, evaluation
@@ -20,7 +20,7 @@ not import them, so ``rlcourse --help`` imports no learner.
 >>> learner("ppo").config.for_env("Pendulum-v1").gsde  # PPO's preset
 True
 >>> sorted(name for name, spec in LEARNERS.items() if spec.kind == "env")
-['a2c', 'dqn', 'ppo', 'reinforce']
+['a2c', 'ddpg', 'dqn', 'ppo', 'reinforce', 'sac', 'td3']
 """
 
 from __future__ import annotations
@@ -59,6 +59,9 @@ class LearnerConfig:
     """Whether the learner counts its progress in episodes (REINFORCE) rather than in env steps."""
     discrete_only: ClassVar[bool] = True
     """Whether the learner needs Discrete actions (else it takes Box actions too)."""
+    continuous_only: ClassVar[bool] = False
+    """Whether the learner needs continuous (Box) actions; a Discrete env is refused with a pointer to DQN or
+    PPO."""
     continuous_alternative: ClassVar[str | None] = None
     """The learner to name, for continuous actions, when a ``discrete_only`` learner refuses them."""
     counts_from_zero: ClassVar[tuple[str, ...]] = ("seed",)
@@ -103,7 +106,8 @@ class LearnerConfig:
             check_choice(name, getattr(self, name), values)
         self.check()
         # Last, as it makes the env once: a bad field fails first, and fast; the env fails here, not mid-run.
-        check_env_spaces(self.env_id, self.algo.upper(), self.discrete_only, self.continuous_alternative)
+        check_env_spaces(self.env_id, self.algo.upper(), self.discrete_only, self.continuous_alternative,
+                         self.continuous_only)
 
     def check(self) -> None:
         """The learner's own checks of its own fields (none here); a check may coerce a value, and raises
@@ -202,6 +206,12 @@ LEARNERS: dict[str, Learner] = {
                    "PPO with the clipped objective (discrete or continuous actions)"),
     "dqn": Learner("rlcourse.dqn", "rlcourse.nets.QNetwork",
                    "deep Q-network with Double DQN and a replay buffer (discrete actions)"),
+    "ddpg": Learner("rlcourse.ddpg", "rlcourse.nets.DeterministicActor",
+                    "deep deterministic policy gradient with replay (continuous actions)"),
+    "td3": Learner("rlcourse.td3", "rlcourse.nets.DeterministicActor",
+                   "TD3: DDPG with clipped double Q, delayed actor and target smoothing (continuous actions)"),
+    "sac": Learner("rlcourse.sac", "rlcourse.nets.SquashedGaussianActor",
+                   "soft actor-critic with automatic temperature (continuous actions)"),
     "alphazero": Learner("rlcourse.alphazero", "rlcourse.nets.PolicyValueNet",
                          "AlphaZero-style self-play for a board game", kind="game"),
 }
@@ -218,7 +228,7 @@ def learner(name: str, kind: str = "env") -> Learner:
 
     >>> learner("sarsa")
     Traceback (most recent call last):
-    rlcourse.errors.ConfigError: unknown learner 'sarsa'; use reinforce, a2c, ppo or dqn
+    rlcourse.errors.ConfigError: unknown learner 'sarsa'; use reinforce, a2c, ppo, dqn, ddpg, td3 or sac
     """
     spec = LEARNERS.get(name)
     if spec is None or spec.kind != kind:

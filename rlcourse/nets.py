@@ -34,7 +34,8 @@ from rlcourse.validation import check_hidden
 from rlcourse.returns import merge_moments
 
 __all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "gsde_std", "gsde_noise",
-           "QNetwork", "PolicyValueNet", "denormals_flushed"]
+           "QNetwork", "PolicyValueNet", "denormals_flushed", "NumpyTanhActor", "DeterministicActor",
+           "SquashedGaussianActor", "QCritics"]
 
 
 def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.Tanh) -> nn.Sequential:
@@ -437,6 +438,187 @@ class QNetwork(nn.Module):
         """A NumPy snapshot of the network (``logits`` are the action values) for acting fast; take a new one
         after each update."""
         return NumpyActor(self.net)
+
+
+class NumpyTanhActor(NumpyActor):
+    r"""A NumPy snapshot of a continuous actor whose actions are squashed into the bounds by a tanh:
+    :math:`a = c + h \tanh(u)`, with :math:`c` the middle of the action box and :math:`h` its half-range.
+
+    The network's first ``act_dim`` outputs are the pre-tanh mean :math:`\mu(s)`; a Gaussian actor's next
+    ``act_dim`` are :math:`\log\sigma(s)` (clipped to ``log_std_bounds``), which :meth:`sample` draws with.
+    """
+
+    def __init__(self, net: nn.Sequential, center: np.ndarray, half_range: np.ndarray,
+                 log_std_bounds: tuple[float, float] | None = None):
+        super().__init__(net, continuous=True)
+        self.center = np.asarray(center, dtype=np.float32)
+        self.half_range = np.asarray(half_range, dtype=np.float32)
+        self.act_dim, self.log_std_bounds = len(self.center), log_std_bounds
+
+    def mode(self, obs: np.ndarray) -> np.ndarray:
+        r"""The deterministic action :math:`c + h\tanh(\mu(s))`, ``(act_dim,)`` or ``(B, act_dim)``."""
+        return self.center + self.half_range * np.tanh(self.logits(obs)[..., :self.act_dim])
+
+    def sample(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        r"""A squashed Gaussian draw :math:`c + h\tanh(\mu + \sigma\varepsilon)`, :math:`\varepsilon \sim
+        \mathcal N(0, I)`, for a batch ``(B, obs_dim)``; returns ``(B, act_dim)`` (a Gaussian actor only)."""
+        if self.log_std_bounds is None:
+            raise TypeError("a deterministic actor has no distribution to sample; add exploration noise to mode()")
+        out = self.logits(obs)
+        mean, log_std = out[..., :self.act_dim], np.clip(out[..., self.act_dim:], *self.log_std_bounds)
+        u = mean + np.exp(log_std) * rng.standard_normal(mean.shape).astype(np.float32)
+        return self.center + self.half_range * np.tanh(u)
+
+
+class _BoundedActor(nn.Module):
+    """What the two continuous actors share: an observation-to-``outputs`` ReLU MLP, the action bounds as
+    buffers (``center``, ``half_range``, saved in checkpoints), the constructor arguments, and acting."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int], low, high, outputs: int):
+        super().__init__()
+        self.obs_dim, self.act_dim, self.hidden = int(obs_dim), int(act_dim), check_hidden("hidden", hidden)
+        low = np.broadcast_to(np.asarray(low, dtype=np.float32), (self.act_dim,))
+        high = np.broadcast_to(np.asarray(high, dtype=np.float32), (self.act_dim,))
+        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high)):
+            raise ConfigError(f"action bounds must be finite with low < high, got low={low.tolist()}, "
+                              f"high={high.tolist()}")
+        self.low, self.high = low.tolist(), high.tolist()
+        self.register_buffer("center", torch.as_tensor((high + low) / 2))
+        self.register_buffer("half_range", torch.as_tensor((high - low) / 2))
+        self.net = mlp([self.obs_dim, *self.hidden, outputs * self.act_dim], activation=nn.ReLU)
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}(obs_dim={self.obs_dim}, act_dim={self.act_dim}, hidden={self.hidden}, "
+                f"low={self.low}, high={self.high})")
+
+    @property
+    def kwargs(self) -> dict:
+        """The constructor arguments, enough to rebuild the network from a checkpoint."""
+        return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "hidden": list(self.hidden), "low": self.low,
+                "high": self.high}
+
+    def numpy_actor(self) -> NumpyTanhActor:
+        """A NumPy snapshot for acting fast (:class:`NumpyTanhActor`); take a new one after each update."""
+        return NumpyTanhActor(self.net, self.center.numpy(), self.half_range.numpy(), getattr(self, "log_std_bounds", None))
+
+    @torch.no_grad()
+    def mode(self, obs: np.ndarray) -> np.ndarray:
+        r"""The deterministic action :math:`c + h\tanh(\mu_\phi(s))` for a batch ``(B, obs_dim)``; returns
+        ``(B, act_dim)`` float32, within the bounds (what an evaluation plays)."""
+        out = self.net(torch.as_tensor(obs, dtype=torch.float32))[..., :self.act_dim]
+        return (self.center + self.half_range * torch.tanh(out)).numpy()
+
+
+class DeterministicActor(_BoundedActor):
+    r"""A deterministic policy :math:`\mu_\phi(s) = c + h \tanh(f_\phi(s))` (DDPG, TD3), inside the action box
+    :math:`[c - h, c + h]` = ``[low, high]``: an MLP with ReLU between its layers, and a tanh rescaled to the bounds.
+
+    ==================  ===================================  ====================================
+    call                shapes                               meaning
+    ==================  ===================================  ====================================
+    ``actor(obs)``      ``(B, obs_dim) -> (B, act_dim)``     :math:`\mu_\phi(s)`, differentiable
+    ``mode(obs)``       NumPy ``(B, obs_dim) -> (B, act_dim)``  the same, without gradient
+    ==================  ===================================  ====================================
+
+    Args:
+        obs_dim: observation size.
+        act_dim: action size.
+        hidden: hidden layer sizes.
+        low, high: the action bounds, floats or ``(act_dim,)`` sequences.
+
+    >>> actor = DeterministicActor(3, 1, hidden=(8,), low=-2.0, high=2.0)
+    >>> a = actor(torch.zeros(5, 3))
+    >>> a.shape, bool(a.abs().max() <= 2), actor.mode(np.zeros((5, 3))).shape
+    (torch.Size([5, 1]), True, (5, 1))
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (64, 64), low=-1.0, high=1.0):
+        super().__init__(obs_dim, act_dim, hidden, low, high, outputs=1)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.center + self.half_range * torch.tanh(self.net(obs))
+
+
+class SquashedGaussianActor(_BoundedActor):
+    r"""A tanh-squashed Gaussian policy (SAC): :math:`u \sim \mathcal N(\mu_\phi(s), \operatorname{diag}
+    \sigma_\phi(s)^2)`, :math:`a = c + h \tanh(u)`, inside ``[low, high]`` = :math:`[c - h, c + h]`.
+
+    One ReLU MLP outputs both :math:`\mu_\phi(s)` and :math:`\log\sigma_\phi(s)`, the latter clipped to
+    :attr:`log_std_bounds`. Sampling with the reparameterization trick and the log-probability with its
+    change-of-variables term live with the algorithm (:func:`rlcourse.sac.squashed_sample`,
+    :func:`rlcourse.sac.squashed_log_prob`); the deterministic action is :math:`c + h\tanh(\mu_\phi(s))`.
+
+    ==================  ==============================================  ==========================================
+    call                shapes                                          meaning
+    ==================  ==============================================  ==========================================
+    ``actor(obs)``      ``(B, obs_dim) -> ((B, act_dim), (B, act_dim))``  :math:`\mu_\phi(s)`, :math:`\log\sigma_\phi(s)`
+    ``mode(obs)``       NumPy ``(B, obs_dim) -> (B, act_dim)``          :math:`c + h\tanh(\mu_\phi(s))`
+    ==================  ==============================================  ==========================================
+
+    >>> actor = SquashedGaussianActor(3, 2, hidden=(8,), low=[-1, 0], high=[1, 4])
+    >>> mean, log_std = actor(torch.zeros(5, 3))
+    >>> mean.shape, log_std.shape, actor.half_range.tolist()
+    (torch.Size([5, 2]), torch.Size([5, 2]), [1.0, 2.0])
+    """
+
+    log_std_bounds = (-20.0, 2.0)
+    r""":math:`\log\sigma` is clipped to this range (a very small or very large spread is numerically unsafe)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (64, 64), low=-1.0, high=1.0):
+        super().__init__(obs_dim, act_dim, hidden, low, high, outputs=2)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, log_std = self.net(obs).chunk(2, dim=-1)
+        return mean, log_std.clamp(*self.log_std_bounds)
+
+
+class QCritics(nn.Module):
+    r"""``critics`` action-value networks :math:`Q_{\theta_1}(s, a), \dots, Q_{\theta_k}(s, a)` for continuous
+    actions, computed in one batched pass: each layer's weights are stacked, ``(k, n_in, n_out)``, so the
+    :math:`k` MLPs (ReLU between the layers) cost one batched matrix product per layer instead of :math:`k`.
+    The critics share no weight and start from independent initializations (PyTorch's ``Linear`` default).
+    DDPG uses one critic; TD3 and SAC two (clipped double Q).
+
+    ==========================  ============================================  ================================
+    call                        shapes                                        meaning
+    ==========================  ============================================  ================================
+    ``critics(obs, actions)``   ``(B, obs_dim), (B, act_dim) -> (k, B)``      :math:`Q_{\theta_i}(s, a)`
+    ==========================  ============================================  ================================
+
+    >>> critics = QCritics(obs_dim=3, act_dim=1, hidden=(8, 8))
+    >>> critics(torch.zeros(5, 3), torch.zeros(5, 1)).shape
+    torch.Size([2, 5])
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (64, 64), critics: int = 2):
+        super().__init__()
+        self.obs_dim, self.act_dim, self.hidden = int(obs_dim), int(act_dim), check_hidden("hidden", hidden)
+        self.critics = int(critics)
+        sizes = [self.obs_dim + self.act_dim, *self.hidden, 1]
+        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
+        for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+            bound = 1 / np.sqrt(n_in)  # nn.Linear's default initialization, drawn for each critic
+            self.weights.append(nn.Parameter(torch.empty(self.critics, n_in, n_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(self.critics, 1, n_out).uniform_(-bound, bound)))
+
+    def __repr__(self) -> str:
+        return (f"QCritics(obs_dim={self.obs_dim}, act_dim={self.act_dim}, hidden={self.hidden}, "
+                f"critics={self.critics})")
+
+    @property
+    def kwargs(self) -> dict:
+        """The constructor arguments, enough to rebuild the networks from a checkpoint."""
+        return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "hidden": list(self.hidden),
+                "critics": self.critics}
+
+    def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([obs, actions], dim=-1).expand(self.critics, -1, -1)  # (k, B, obs_dim + act_dim)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b, x, w)  # (k, B, n_out)
+            if i < last:
+                x = torch.relu(x)
+        return x.squeeze(-1)
 
 
 #: The smallest positive float32 (about 1.4e-45, a denormal), made from its bits so that no conversion can flush it.

@@ -10,7 +10,8 @@ and sampling cost no allocation per step.
 array            shape                 meaning
 ===============  ====================  ===========================================================
 ``obs``          ``(capacity, d)``     :math:`s`, the observation acted on
-``actions``      ``(capacity,)``       :math:`a`, the action taken
+``actions``      ``(capacity, *A)``    :math:`a`, the action taken (``A = action_shape``: ``()`` for a
+                                       discrete action, ``(act_dim,)`` for a continuous one)
 ``rewards``      ``(capacity,)``       :math:`r`
 ``next_obs``     ``(capacity, d)``     :math:`s'`; after a termination or a truncation, the episode's
                                        final observation (not the first one of the next episode)
@@ -38,7 +39,7 @@ import numpy as np
 
 from rlcourse.errors import ConfigError
 
-__all__ = ["ReplayBuffer", "Transitions"]
+__all__ = ["ReplayBuffer", "Transitions", "VectorRecorder"]
 
 
 @dataclass
@@ -62,16 +63,27 @@ class ReplayBuffer:
     Args:
         capacity: how many transitions it holds.
         obs_dim: the size of an observation vector.
+        action_shape: the shape of one action: ``()`` for a discrete action (DQN), ``(act_dim,)`` for a
+            continuous one (DDPG, TD3, SAC).
+        action_dtype: the dtype actions are stored as: ``np.int64`` for discrete actions, ``np.float32`` for
+            continuous ones.
+
+    >>> buffer = ReplayBuffer(4, obs_dim=3, action_shape=(1,), action_dtype=np.float32)
+    >>> buffer.add(np.zeros((2, 3)), [[0.5], [-2.0]], [1.0, 2.0], np.ones((2, 3)), [False, False], [False, True])
+    >>> buffer.actions[:2].tolist(), buffer.sample(2, np.random.default_rng(0)).actions.shape
+    ([[0.5], [-2.0]], (2, 1))
     """
 
-    def __init__(self, capacity: int, obs_dim: int):
+    def __init__(self, capacity: int, obs_dim: int, action_shape: tuple[int, ...] = (),
+                 action_dtype: type | np.dtype = np.int64):
         if not isinstance(capacity, (int, np.integer)) or isinstance(capacity, bool) or capacity < 1:
             raise ConfigError(f"a replay buffer's capacity must be a positive whole number of steps, got "
                               f"{capacity!r}")
         self.capacity, self.obs_dim = int(capacity), int(obs_dim)
         self.obs = np.zeros((self.capacity, self.obs_dim), dtype=np.float32)
         self.next_obs = np.zeros((self.capacity, self.obs_dim), dtype=np.float32)
-        self.actions = np.zeros(self.capacity, dtype=np.int64)
+        self.action_shape = tuple(int(n) for n in action_shape)
+        self.actions = np.zeros((self.capacity, *self.action_shape), dtype=action_dtype)
         self.rewards = np.zeros(self.capacity, dtype=np.float32)
         self.terminated = np.zeros(self.capacity, dtype=bool)
         self.truncated = np.zeros(self.capacity, dtype=bool)
@@ -84,7 +96,8 @@ class ReplayBuffer:
         return self.size
 
     def add(self, obs, actions, rewards, next_obs, terminated, truncated) -> None:
-        """Store ``n`` transitions: ``obs`` and ``next_obs`` ``(n, obs_dim)``, the rest ``(n,)``.
+        """Store ``n`` transitions: ``obs`` and ``next_obs`` ``(n, obs_dim)``, ``actions`` ``(n, *action_shape)``,
+        the rest ``(n,)``.
 
         They go to the slots ``position, position + 1, ...`` modulo ``capacity``,
         overwriting the oldest transitions once the buffer is full.
@@ -96,7 +109,7 @@ class ReplayBuffer:
         slots = (self.position + np.arange(n)) % self.capacity
         self.obs[slots] = obs
         self.next_obs[slots] = np.asarray(next_obs, dtype=np.float32).reshape(-1, self.obs_dim)
-        self.actions[slots] = actions
+        self.actions[slots] = np.asarray(actions, dtype=self.actions.dtype).reshape(n, *self.action_shape)
         self.rewards[slots] = rewards
         self.terminated[slots] = terminated
         self.truncated[slots] = truncated
@@ -118,3 +131,42 @@ class ReplayBuffer:
         idx = rng.integers(0, self.size, size=batch_size * batches)
         return Transitions(self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx],
                            self.terminated[idx], self.truncated[idx])
+
+
+class VectorRecorder:
+    """Stores the steps of a vector env in a replay buffer, and the finished episodes' returns in a result.
+
+    With Gymnasium's next-step autoreset, the step after an episode ends only resets that env: its
+    "transition" joins two episodes, so it is not stored (see :mod:`rlcourse.rollouts`). Everything else is:
+    a truncated step's ``next_obs`` is the episode's final observation.
+
+    >>> from types import SimpleNamespace
+    >>> buffer, result = ReplayBuffer(8, obs_dim=1), SimpleNamespace(episode_returns=[], episode_steps=[], env_steps=0)
+    >>> recorder = VectorRecorder(buffer, num_envs=1)
+    >>> for t, end in enumerate([False, True, False]):  # the third step is the autoreset: not stored
+    ...     result.env_steps += 1
+    ...     recorder.record(result, [[t]], [0], [1.0], [[t + 1]], np.array([False]), np.array([end]))
+    >>> len(buffer), result.episode_returns, result.episode_steps
+    (2, [2.0], [2])
+    """
+
+    def __init__(self, buffer: ReplayBuffer, num_envs: int):
+        self.buffer = buffer
+        self.resetting = np.zeros(num_envs, dtype=bool)
+        """Whether each env's next step is an autoreset."""
+        self.running_return = np.zeros(num_envs)
+
+    def record(self, result, obs, actions, rewards, next_obs, terminated: np.ndarray, truncated: np.ndarray) -> None:
+        """Store one step of the ``N`` envs (arrays with ``N`` rows) except the autoreset ones, and append each
+        episode that ended at this step to ``result.episode_returns`` and ``result.episode_steps`` (at
+        ``result.env_steps``, which the caller has already advanced)."""
+        real = ~self.resetting
+        obs, actions, next_obs = np.asarray(obs), np.asarray(actions), np.asarray(next_obs)
+        rewards = np.asarray(rewards)
+        self.buffer.add(obs[real], actions[real], rewards[real], next_obs[real], terminated[real], truncated[real])
+        self.running_return += np.where(real, rewards, 0.0)
+        self.resetting = terminated | truncated
+        for n in np.flatnonzero(self.resetting):
+            result.episode_returns.append(float(self.running_return[n]))
+            result.episode_steps.append(result.env_steps)
+        self.running_return[self.resetting] = 0.0

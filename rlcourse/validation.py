@@ -26,14 +26,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rlcourse.envs import action_kind, check_env_id, check_env_spaces, discrete_actions, flat_observations
+from rlcourse.envs import (action_kind, check_env_id, check_env_spaces, continuous_actions, discrete_actions,
+                           flat_observations)
 from rlcourse.errors import ConfigError
 
 __all__ = ["is_number", "check_positive", "check_non_negative", "check_unit_interval", "check_step_size",
            "check_learning_rate", "check_positive_finite", "check_finite", "check_coefficient", "check_max_grad_norm",
            "check_hidden", "check_flag", "check_choice", "field_types", "check_counts_and_flags",
            # from rlcourse.envs
-           "check_env_id", "discrete_actions", "flat_observations", "action_kind", "check_env_spaces"]
+           "check_env_id", "discrete_actions", "flat_observations", "action_kind", "continuous_actions",
+           "check_env_spaces"]
 
 
 def is_number(value) -> bool:

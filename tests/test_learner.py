@@ -101,8 +101,8 @@ def test_the_base_checks_every_learners_shared_fields():
 
 
 def test_an_unknown_learner_is_refused_in_one_line():
-    with pytest.raises(ConfigError, match="unknown learner 'sac'; use reinforce, a2c, ppo or dqn$"):
-        learner("sac")
+    with pytest.raises(ConfigError, match="unknown learner 'sarsa'; use reinforce, a2c, ppo, dqn, ddpg, td3 or sac$"):
+        learner("sarsa")
     with pytest.raises(ConfigError, match="rlcourse train alphazero"):
         learner("alphazero")
     assert learner("alphazero", kind="game").kind == "game"

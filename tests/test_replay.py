@@ -54,3 +54,27 @@ def test_a_bad_capacity_is_refused():
     for capacity in (0, -1, 2.5, True):
         with pytest.raises(ConfigError, match="capacity"):
             ReplayBuffer(capacity, 4)
+
+
+def test_continuous_actions_keep_their_shape_and_dtype_and_travel_with_their_row():
+    buffer = ReplayBuffer(capacity=3, obs_dim=1, action_shape=(2,), action_dtype=np.float32)
+    for t in range(4):  # the fourth overwrites slot 0
+        buffer.add([[t]], [[0.5 * t, -0.25 * t]], [float(t)], [[t + 1]], [False], [t == 3])
+    assert buffer.actions.dtype == np.float32 and buffer.actions.shape == (3, 2)
+    assert buffer.actions.tolist() == [[1.5, -0.75], [0.5, -0.25], [1.0, -0.5]]  # not rounded to ints
+    batch = buffer.sample(3, np.random.default_rng(1), batches=50)
+    assert batch.actions.shape == (150, 2) and batch.actions.dtype == np.float32
+    assert np.array_equal(batch.actions[:, 0], 0.5 * batch.rewards)  # each action with its own transition
+    assert np.array_equal(batch.truncated, batch.rewards == 3.0)
+
+
+def test_the_default_is_still_dqns_scalar_int64_actions():
+    buffer = ReplayBuffer(capacity=2, obs_dim=1)
+    buffer.add([[0.0], [1.0]], np.array([1, 0]), [0.0, 0.0], [[0.0], [0.0]], [False] * 2, [False] * 2)
+    assert buffer.actions.dtype == np.int64 and buffer.actions.shape == (2,) and buffer.actions.tolist() == [1, 0]
+
+
+def test_an_action_of_the_wrong_shape_is_refused():
+    buffer = ReplayBuffer(capacity=4, obs_dim=1, action_shape=(2,), action_dtype=np.float32)
+    with pytest.raises(ValueError):
+        buffer.add([[0.0]], [[1.0, 2.0, 3.0]], [0.0], [[0.0]], [False], [False])
