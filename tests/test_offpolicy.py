@@ -111,25 +111,28 @@ def agents(seed=0, **fields):
 
 
 def test_every_agents_target_bootstraps_at_a_truncation_and_only_a_termination_zeroes_it():
+    # Pendulum-v1 only truncates: its transitions are stored with d_term = 0, and every target must bootstrap.
     B = 64
     g = torch.Generator().manual_seed(1)
     obs, next_obs = torch.randn(B, 3, generator=g), torch.randn(B, 3, generator=g)
     batch = Batch(obs, torch.rand(B, 1, generator=g) * 4 - 2, torch.randn(B, generator=g), next_obs, torch.zeros(B))
     ended = Batch(obs, batch.actions, batch.rewards, next_obs, torch.ones(B))
-    for name, agent in agents(target_noise=0.0, gamma=0.9):
+    for name, agent in agents(gamma=0.9):
         with torch.no_grad():
+            state = agent.generator.get_state()
+            alpha = agent.log_alpha.exp() if name == "sac" else None
+            y = agent.target(batch, alpha) if name == "sac" else agent.target(batch)
+            agent.generator.set_state(state)  # the same random draws, by hand
             if name == "sac":
-                alpha = agent.log_alpha.exp()
-                state = agent.generator.get_state()
-                y = agent.target(batch, alpha)
-                agent.generator.set_state(state)  # the same draw of a' ~ pi(.|s'), by hand
                 a, log_prob = agent.sample(next_obs)
                 expected = batch.rewards + 0.9 * (agent.critic_target(next_obs, a).min(0).values - alpha * log_prob)
-                ended_y = agent.target(ended, alpha)
             else:
-                q = agent.critic_target(next_obs, agent.actor_target(next_obs)).min(0).values
-                expected = batch.rewards + 0.9 * q
-                y, ended_y = agent.target(batch), agent.target(ended)
+                a = agent.actor_target(next_obs)
+                if name == "td3":  # smoothed: noise 0.2 and clip 0.5, in units of the half-range 2
+                    noise = torch.randn(a.shape, generator=agent.generator) * 0.4
+                    a = (a + noise.clamp(-1.0, 1.0)).clamp(-2.0, 2.0)
+                expected = batch.rewards + 0.9 * agent.critic_target(next_obs, a).min(0).values
+            ended_y = agent.target(ended, alpha) if name == "sac" else agent.target(ended)
         torch.testing.assert_close(y, expected)  # a truncation (d_term = 0): the bootstrap from s'
         assert (y - batch.rewards).abs().min() > 1e-4, name
         torch.testing.assert_close(ended_y, ended.rewards)  # a termination: the reward alone
