@@ -71,7 +71,7 @@ class OffPolicyConfig(LearnerConfig):
     train_every: int = 64
     """Env steps between two bursts of gradient steps."""
     gradient_steps: int = 64
-    """Gradient steps per burst (each on a fresh batch); equal to ``train_every``, one per env step."""
+    """Gradient steps per burst (each on a fresh batch); as many as ``train_every``: one per env step."""
     tau: float = 0.005
     r"""Polyak averaging of the target networks, :math:`\bar\theta \leftarrow (1 - \tau)\bar\theta + \tau\theta`,
     after each gradient step (each actor step, with a policy delay)."""

@@ -74,6 +74,12 @@ actor_critic_flags = [flag("--env", env), flag("--seed", small_number), flag("--
                       flag("--minibatch-size", small_number), flag("--ent-coef", small_number),
                       flag("--max-grad-norm", grad_norm), st.just(["--no-stop"]), flag("--out", path),
                       st.just(["--json"])]
+offpolicy_flags = [flag("--env", env), flag("--seed", small_number), flag("--total-steps", small_number),
+                   flag("--gamma", gamma), flag("--lr", small_number), flag("--hidden", hidden),
+                   flag("--batch-size", small_number), flag("--buffer-size", small_number),
+                   flag("--learning-starts", small_number), flag("--tau", small_number),
+                   flag("--max-grad-norm", grad_norm), st.just(["--no-stop"]), flag("--out", path),
+                   st.just(["--json"])]
 alphazero_flags = [flag("--game", game), flag("--seed", small_number), flag("--budget", small_number),
                    flag("--simulations", small_number), flag("--workers", st.sampled_from(["1", "0", "x"])),
                    flag("--lr", small_number), flag("--eval-games", small_number), flag("--init", path),
@@ -93,15 +99,18 @@ sweep_flags = [flag("--env", env), flag("--seeds", st.sampled_from(["0", "0-1", 
                flag("--out", path), st.just(["--json"])]
 BUDGET = {"reinforce": ["--max-episodes", "2", "--no-progress"],
           "a2c": ["--total-steps", "40", "--no-progress"], "ppo": ["--total-steps", "40", "--no-progress"],
+          **{algo: ["--total-steps", "40", "--eval-episodes", "2", "--no-progress"] for algo in ("ddpg", "td3", "sac")},
           "alphazero": ["--budget", "1", "--simulations", "2", "--workers", "1", "--eval-games", "2",
                         "--no-progress"]}
 SWEEP_BUDGET = {"reinforce": "max_episodes=2", "a2c": "total_steps=40", "ppo": "total_steps=40",
-                "dqn": "total_steps=40"}  # one seed, one process, this machine; the work bounded by --set
+                "dqn": "total_steps=40", "sac": "total_steps=40"}  # one seed, one process, this machine; the work bounded by --set
 
 commands = st.one_of(
     st.tuples(st.just(["train", "reinforce"]), mixed(reinforce_flags)).map(lambda t: t[0] + t[1] + BUDGET["reinforce"]),
     *[st.tuples(st.just(["train", algo]), mixed(actor_critic_flags)).map(lambda t: t[0] + t[1] + BUDGET[t[0][1]])
       for algo in ("a2c", "ppo")],
+    *[st.tuples(st.just(["train", algo]), mixed(offpolicy_flags)).map(lambda t: t[0] + t[1] + BUDGET[t[0][1]])
+      for algo in ("ddpg", "td3", "sac")],
     st.tuples(st.just(["train", "alphazero"]), mixed(alphazero_flags)).map(lambda t: t[0] + t[1] + BUDGET["alphazero"]),
     st.tuples(st.just(["arena"]), st.lists(player, max_size=3), mixed(arena_flags)).map(lambda t: t[0] + t[1] + t[2]),
     st.tuples(st.sampled_from(sorted(SWEEP_BUDGET)), mixed(sweep_flags)).map(
