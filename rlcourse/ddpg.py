@@ -1,8 +1,8 @@
 r"""Deep deterministic policy gradient, DDPG (Lillicrap et al., 2016), on the deterministic policy gradient
 (Silver et al., 2014).
 
-DQN's recipe for continuous actions: a deterministic actor :math:`\mu_\phi(s)` (:class:`rlcourse.nets.DeterministicActor`)
-stands in for the argmax, a critic :math:`Q_\theta(s, a)` (:class:`rlcourse.nets.QCritics`, one critic) is
+DQN's recipe for continuous actions: a deterministic actor :math:`\mu_\phi(s)`
+(:class:`rlcourse.nets.DeterministicActor`) stands in for the argmax, a critic :math:`Q_\theta(s, a)` (:class:`rlcourse.nets.QCritics`, one critic) is
 trained towards one-step targets from slowly moving target copies :math:`\mu_{\bar\phi}`, :math:`Q_{\bar\theta}`,
 
 .. math::
@@ -45,7 +45,8 @@ __all__ = ["Config", "PRESETS", "Result", "Agent", "train", "ddpg_target"]
 
 
 def ddpg_target(rewards, next_q, terminated, gamma: float) -> torch.Tensor:
-    r"""DDPG's target :math:`y = r + \gamma\,(1 - d^\text{term})\, Q_{\bar\theta}(s', \mu_{\bar\phi}(s'))`, all ``(B,)``.
+    r"""DDPG's target :math:`y = r + \gamma\,(1 - d^\text{term})\, Q_{\bar\theta}(s', \mu_{\bar\phi}(s'))`,
+    all ``(B,)``.
 
     ``next_q`` is the target critic's value of the target actor's action at :math:`s'`. Only a termination
     zeroes it; a truncation (a time limit) bootstraps, as the episode's future was cut, not ended. Takes
@@ -121,7 +122,8 @@ class Agent:
         self.mode = self.snapshot.mode
 
     def explore(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        r""":math:`\operatorname{clip}(\mu_\phi(s) + \sigma h\, \varepsilon, \text{low}, \text{high})`, ``(N, act_dim)``."""
+        r""":math:`\operatorname{clip}(\mu_\phi(s) + \sigma h\, \varepsilon, \text{low}, \text{high})`,
+        ``(N, act_dim)``."""
         actions = self.snapshot.mode(obs)
         noise = self.noise_std * rng.standard_normal(actions.shape).astype(np.float32)
         return np.clip(actions + noise, self.low, self.high)

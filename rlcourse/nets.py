@@ -499,7 +499,8 @@ class _BoundedActor(nn.Module):
 
     def numpy_actor(self) -> NumpyTanhActor:
         """A NumPy snapshot for acting fast (:class:`NumpyTanhActor`); take a new one after each update."""
-        return NumpyTanhActor(self.net, self.center.numpy(), self.half_range.numpy(), getattr(self, "log_std_bounds", None))
+        return NumpyTanhActor(self.net, self.center.numpy(), self.half_range.numpy(),
+                              getattr(self, "log_std_bounds", None))
 
     @torch.no_grad()
     def mode(self, obs: np.ndarray) -> np.ndarray:
@@ -513,12 +514,12 @@ class DeterministicActor(_BoundedActor):
     r"""A deterministic policy :math:`\mu_\phi(s) = c + h \tanh(f_\phi(s))` (DDPG, TD3), inside the action box
     :math:`[c - h, c + h]` = ``[low, high]``: an MLP with ReLU between its layers, and a tanh rescaled to the bounds.
 
-    ==================  ===================================  ====================================
-    call                shapes                               meaning
-    ==================  ===================================  ====================================
-    ``actor(obs)``      ``(B, obs_dim) -> (B, act_dim)``     :math:`\mu_\phi(s)`, differentiable
-    ``mode(obs)``       NumPy ``(B, obs_dim) -> (B, act_dim)``  the same, without gradient
-    ==================  ===================================  ====================================
+    ==============  ======================================  ===================================
+    call            shapes                                  meaning
+    ==============  ======================================  ===================================
+    ``actor(obs)``  ``(B, obs_dim) -> (B, act_dim)``        :math:`\mu_\phi(s)`, differentiable
+    ``mode(obs)``   NumPy ``(B, obs_dim) -> (B, act_dim)``  the same, without gradient
+    ==============  ======================================  ===================================
 
     Args:
         obs_dim: observation size.
@@ -548,12 +549,12 @@ class SquashedGaussianActor(_BoundedActor):
     change-of-variables term live with the algorithm (:func:`rlcourse.sac.squashed_sample`,
     :func:`rlcourse.sac.squashed_log_prob`); the deterministic action is :math:`c + h\tanh(\mu_\phi(s))`.
 
-    ==================  ==============================================  ==========================================
-    call                shapes                                          meaning
-    ==================  ==============================================  ==========================================
-    ``actor(obs)``      ``(B, obs_dim) -> ((B, act_dim), (B, act_dim))``  :math:`\mu_\phi(s)`, :math:`\log\sigma_\phi(s)`
-    ``mode(obs)``       NumPy ``(B, obs_dim) -> (B, act_dim)``          :math:`c + h\tanh(\mu_\phi(s))`
-    ==================  ==============================================  ==========================================
+    ==============  ================================================  ===============================================
+    call            shapes                                            meaning
+    ==============  ================================================  ===============================================
+    ``actor(obs)``  ``(B, obs_dim) -> ((B, act_dim), (B, act_dim))``  :math:`\mu_\phi(s)`, :math:`\log\sigma_\phi(s)`
+    ``mode(obs)``   NumPy ``(B, obs_dim) -> (B, act_dim)``            :math:`c + h\tanh(\mu_\phi(s))`
+    ==============  ================================================  ===============================================
 
     >>> actor = SquashedGaussianActor(3, 2, hidden=(8,), low=[-1, 0], high=[1, 4])
     >>> mean, log_std = actor(torch.zeros(5, 3))
@@ -579,11 +580,11 @@ class QCritics(nn.Module):
     The critics share no weight and start from independent initializations (PyTorch's ``Linear`` default).
     DDPG uses one critic; TD3 and SAC two (clipped double Q).
 
-    ==========================  ============================================  ================================
-    call                        shapes                                        meaning
-    ==========================  ============================================  ================================
-    ``critics(obs, actions)``   ``(B, obs_dim), (B, act_dim) -> (k, B)``      :math:`Q_{\theta_i}(s, a)`
-    ==========================  ============================================  ================================
+    =========================  ========================================  ==========================
+    call                       shapes                                    meaning
+    =========================  ========================================  ==========================
+    ``critics(obs, actions)``  ``(B, obs_dim), (B, act_dim) -> (k, B)``  :math:`Q_{\theta_i}(s, a)`
+    =========================  ========================================  ==========================
 
     >>> critics = QCritics(obs_dim=3, act_dim=1, hidden=(8, 8))
     >>> critics(torch.zeros(5, 3), torch.zeros(5, 1)).shape

@@ -213,7 +213,8 @@ def test_td3_delays_the_actor_and_the_targets_and_ddpg_does_not():
             target_before = copy.deepcopy(agent.critic_target.state_dict())
             agent.update(batch)
             actor_moved = any(not torch.equal(before[k], v) for k, v in agent.actor.state_dict().items())
-            target_moved = any(not torch.equal(target_before[k], v) for k, v in agent.critic_target.state_dict().items())
+            target_moved = any(not torch.equal(target_before[k], v)
+                               for k, v in agent.critic_target.state_dict().items())
             assert actor_moved == target_moved
             seen.append(actor_moved)
         assert seen == moves, module.__name__
