@@ -88,12 +88,17 @@ def run_sb3(env_id: str, seed: int, budget: int) -> dict:
             "gradient_steps": int(model._n_updates)}
 
 
-def _per_call_us(fn, repeat: int) -> float:
+def _per_call_us(fn, repeat: int, rounds: int = 5) -> float:
+    """Microseconds per call: the fastest of ``rounds`` rounds of ``repeat`` calls (the least disturbed by other
+    processes on a shared machine)."""
     fn()
-    start = time.perf_counter()
-    for _ in range(repeat):
-        fn()
-    return (time.perf_counter() - start) / repeat * 1e6
+    best = float("inf")
+    for _ in range(rounds):
+        start = time.perf_counter()
+        for _ in range(repeat):
+            fn()
+        best = min(best, (time.perf_counter() - start) / repeat)
+    return best * 1e6
 
 
 def per_call_costs(env_id: str = "Pendulum-v1") -> str:
@@ -111,7 +116,7 @@ def per_call_costs(env_id: str = "Pendulum-v1") -> str:
     obs = np.zeros((1, obs_dim), dtype=np.float32)
     act = np.zeros((1, act_dim), dtype=np.float32)
     buffer = ReplayBuffer(10_000, obs_dim, (act_dim,), np.float32)
-    for _ in range(5000):
+    for _ in range(1000):
         buffer.add(obs, act, [0.0], obs, [False], [False])
     B = config.batch_size
     drawn = buffer.sample(B, rng)
@@ -138,29 +143,29 @@ def per_call_costs(env_id: str = "Pendulum-v1") -> str:
 
     critic_backward(), actor_backward()
     with torch.no_grad():
-        target_us = _per_call_us(lambda: agent.target(b, alpha), 300)
+        target_us = _per_call_us(lambda: agent.target(b, alpha), 100)
     rows = [
-        ["act: NumPy snapshot, a squashed Gaussian draw, 1 env", _per_call_us(lambda: agent.explore(obs, rng), 5000)],
-        ["act: the same actor in torch (no_grad), 1 env", _per_call_us(lambda: agent.actor.mode(obs), 5000)],
-        [f"step 1 {env_id} env (vector API)", _per_call_us(lambda: envs.step(act), 5000)],
+        ["act: NumPy snapshot, a squashed Gaussian draw, 1 env", _per_call_us(lambda: agent.explore(obs, rng), 1000)],
+        ["act: the same actor in torch (no_grad), 1 env", _per_call_us(lambda: agent.actor.mode(obs), 1000)],
+        [f"step 1 {env_id} env (vector API)", _per_call_us(lambda: envs.step(act), 1000)],
         ["store 1 transition in the ring buffer", _per_call_us(lambda: buffer.add(obs, act, [0.0], obs, [False],
-                                                                                   [False]), 5000)],
+                                                                                   [False]), 1000)],
         [f"sample {config.gradient_steps} batches of {B} at once, to tensors, per batch",
          _per_call_us(lambda: buffer.sample(B, rng, batches=config.gradient_steps), 200) / config.gradient_steps],
         [f"one SAC update (critics, actor, temperature, Polyak; batch {B}, hidden {config.hidden})",
-         _per_call_us(lambda: agent.update(b), 300)],
+         _per_call_us(lambda: agent.update(b), 100)],
         ["  ...the soft target (no gradient: actor draw at s', target critics)", target_us],
-        ["  ...critic forward + loss (target included)", _per_call_us(critic_loss, 300)],
-        ["  ...critic forward + loss + backward", _per_call_us(critic_backward, 300)],
-        ["  ...critic Adam step (fused)", _per_call_us(agent.critic_optimizer.step, 300)],
-        ["  ...actor draw + critics + loss", _per_call_us(actor_loss, 300)],
-        ["  ...actor forward + loss + backward (into the actor only)", _per_call_us(actor_backward, 300)],
-        ["  ...actor Adam step (fused)", _per_call_us(agent.actor_optimizer.step, 300)],
+        ["  ...critic forward + loss (target included)", _per_call_us(critic_loss, 100)],
+        ["  ...critic forward + loss + backward", _per_call_us(critic_backward, 100)],
+        ["  ...critic Adam step (fused)", _per_call_us(agent.critic_optimizer.step, 100)],
+        ["  ...actor draw + critics + loss", _per_call_us(actor_loss, 100)],
+        ["  ...actor forward + loss + backward (into the actor only)", _per_call_us(actor_backward, 100)],
+        ["  ...actor Adam step (fused)", _per_call_us(agent.actor_optimizer.step, 100)],
         ["  ...temperature step", _per_call_us(lambda: gradient_step(
             agent.alpha_optimizer, sac.temperature_loss(agent.log_alpha, actor_loss()[1].detach(), -1.0),
-            [agent.log_alpha], None), 300) - _per_call_us(actor_loss, 300)],
+            [agent.log_alpha], None), 100) - _per_call_us(actor_loss, 100)],
         ["  ...Polyak step of the target critics (one fused lerp)",
-         _per_call_us(lambda: polyak(agent.critic_target, agent.critic, 0.005), 300)],
+         _per_call_us(lambda: polyak(agent.critic_target, agent.critic, 0.005), 100)],
     ]
     try:
         from stable_baselines3 import SAC
@@ -172,7 +177,7 @@ def per_call_costs(env_id: str = "Pendulum-v1") -> str:
         model.learn(total_timesteps=600)
         sb3_batch = model.batch_size
         rows.append([f"SB3: one gradient step (batch {sb3_batch}, its net), measured over 50",
-                     _per_call_us(lambda: model.train(gradient_steps=50, batch_size=sb3_batch), 3) / 50])
+                     _per_call_us(lambda: model.train(gradient_steps=50, batch_size=sb3_batch), 2) / 50])
     except ImportError:
         pass
     envs.close()

@@ -186,7 +186,7 @@ class Agent:
         self.log_alpha = torch.tensor(math.log(config.init_alpha if self.auto_alpha else config.alpha),
                                       requires_grad=self.auto_alpha)
         if self.auto_alpha:
-            self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=config.lr)
+            self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=config.lr, fused=True)
         self.generator = torch.Generator().manual_seed(config.seed)  # the reparameterized draws
         self.refresh()
 
@@ -203,10 +203,12 @@ class Agent:
         """A reparameterized action ``(B, act_dim)`` and its log-probability ``(B,)`` at ``obs``."""
         return squashed_sample(*self.actor(obs), self.actor.center, self.actor.half_range, self.generator)
 
-    def target(self, batch: Batch, alpha: torch.Tensor) -> torch.Tensor:
-        """The critics' soft target ``(B,)`` (:func:`soft_q_target`), at a fresh draw :math:`a' \\sim \\pi_\\phi(\\cdot
-        \\mid s')`; call it without gradient."""
-        next_action, next_log_prob = self.sample(batch.next_obs)
+    def target(self, batch: Batch, alpha: torch.Tensor, next_action: torch.Tensor | None = None,
+               next_log_prob: torch.Tensor | None = None) -> torch.Tensor:
+        r"""The critics' soft target ``(B,)`` (:func:`soft_q_target`) at a draw :math:`a' \sim \pi_\phi(\cdot \mid
+        s')` and its log-probability (a fresh one unless given); call it without gradient."""
+        if next_action is None:
+            next_action, next_log_prob = self.sample(batch.next_obs)
         next_q = self.critic_target(batch.next_obs, next_action)  # (2, B)
         return soft_q_target(batch.rewards, next_q[0], next_q[1], next_log_prob, batch.terminated, self.config.gamma,
                              alpha)
@@ -214,15 +216,17 @@ class Agent:
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One step for the critics, the actor and (if automatic) the temperature, then a Polyak step of the
         target critics. Returns the diagnostics (tensors)."""
-        config = self.config
+        config, B = self.config, len(batch.rewards)
         alpha = self.log_alpha.detach().exp()
+        # One pass of the actor over s and s' together: a ~ pi(.|s) for its own loss, a' ~ pi(.|s') for the target.
+        actions, log_probs = self.sample(torch.cat([batch.obs, batch.next_obs]))
+        action, log_prob = actions[:B], log_probs[:B]
         with torch.no_grad():
-            y = self.target(batch, alpha)
+            y = self.target(batch, alpha, actions[B:], log_probs[B:])
         q = self.critic(batch.obs, batch.actions)  # (2, B)
         critic_loss = (q - y).square().mean(1).sum()
         gradient_step(self.critic_optimizer, critic_loss, self.critic_params, config.max_grad_norm)
 
-        action, log_prob = self.sample(batch.obs)
         actor_loss = (alpha * log_prob - self.critic(batch.obs, action).min(0).values).mean()
         gradient_step(self.actor_optimizer, actor_loss, self.actor_params, config.max_grad_norm)
         if self.auto_alpha:
