@@ -340,6 +340,16 @@ def test_the_cli_refuses_a_discrete_env_in_one_line_with_exit_status_2(algo, cap
     assert "train DQN or PPO instead" in err
 
 
+def test_a_sweep_ablates_td3s_fixes_by_their_fields():
+    from rlcourse.sweep import sweep_in_memory
+
+    swept = sweep_in_memory("td3", "Pendulum-v1", seeds=[0], progress=False,
+                            settings={"total_steps": [300], "eval_episodes": [1]},
+                            variants={"td3": {}, "no fixes": {"clipped_double_q": False, "policy_delay": 1,
+                                                        "target_noise": 0.0}})
+    assert [(row["runs"], row["failed"]) for row in swept.table()] == [(1, 0), (1, 0)]
+
+
 def test_a_run_is_reproducible_from_its_seed():
     config = sac.Config(seed=3, total_steps=500, learning_starts=300, eval_every=500, eval_episodes=2)
     first, second = sac.train(config), sac.train(config)
