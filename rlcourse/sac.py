@@ -39,6 +39,7 @@ import numpy as np
 import torch
 from torch.nn.functional import softplus
 
+from rlcourse.ddpg import ddpg_target
 from rlcourse.nets import QCritics, SquashedGaussianActor
 from rlcourse.offpolicy import Batch, OffPolicyConfig, OffPolicyResult, gradient_step, polyak, run
 from rlcourse.validation import check_finite, check_positive_finite
@@ -109,9 +110,10 @@ def soft_q_target(rewards, next_q1, next_q2, next_log_prob, terminated, gamma: f
     ...               gamma=0.5, alpha=0.5)
     tensor([3., 1.])
     """
-    as_float = lambda x: torch.as_tensor(x, dtype=torch.float32)  # noqa: E731
-    soft_value = torch.minimum(as_float(next_q1), as_float(next_q2)) - as_float(alpha) * as_float(next_log_prob)
-    return as_float(rewards) + gamma * (1.0 - as_float(terminated)) * soft_value
+    next_q1, next_q2, next_log_prob = (torch.as_tensor(x, dtype=torch.float32) for x in (next_q1, next_q2,
+                                                                                          next_log_prob))
+    soft_value = torch.minimum(next_q1, next_q2) - torch.as_tensor(alpha, dtype=torch.float32) * next_log_prob
+    return ddpg_target(rewards, soft_value, terminated, gamma)
 
 
 def temperature_loss(log_alpha: torch.Tensor, log_prob: torch.Tensor, target_entropy: float) -> torch.Tensor:
