@@ -96,9 +96,9 @@ class Agent:
     the critic count, and delays the actor."""
 
     critics = 1
-    """How many critics (TD3: 2)."""
+    """How many critics (2 in TD3)."""
     policy_delay = 1
-    """Critic steps per actor step (TD3: 2)."""
+    """Critic steps per actor step (2 in TD3)."""
 
     def __init__(self, config: Config, obs_dim: int, act_dim: int, low, high):
         self.config = config

@@ -35,7 +35,7 @@ from rlcourse.returns import merge_moments
 
 __all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "gsde_std", "gsde_noise",
            "QNetwork", "PolicyValueNet", "denormals_flushed", "NumpyTanhActor", "DeterministicActor",
-           "SquashedGaussianActor", "QCritics"]
+           "SquashedGaussianActor", "BoundedActor", "QCritics"]
 
 
 def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.Tanh) -> nn.Sequential:
@@ -470,7 +470,7 @@ class NumpyTanhActor(NumpyActor):
         return self.center + self.half_range * np.tanh(u)
 
 
-class _BoundedActor(nn.Module):
+class BoundedActor(nn.Module):
     """What the two continuous actors share: an observation-to-``outputs`` ReLU MLP, the action bounds as
     buffers (``center``, ``half_range``, saved in checkpoints), the constructor arguments, and acting."""
 
@@ -510,7 +510,7 @@ class _BoundedActor(nn.Module):
         return (self.center + self.half_range * torch.tanh(out)).numpy()
 
 
-class DeterministicActor(_BoundedActor):
+class DeterministicActor(BoundedActor):
     r"""A deterministic policy :math:`\mu_\phi(s) = c + h \tanh(f_\phi(s))` (DDPG, TD3), inside the action box
     :math:`[c - h, c + h]` = ``[low, high]``: an MLP with ReLU between its layers, and a tanh rescaled to the bounds.
 
@@ -540,7 +540,7 @@ class DeterministicActor(_BoundedActor):
         return self.center + self.half_range * torch.tanh(self.net(obs))
 
 
-class SquashedGaussianActor(_BoundedActor):
+class SquashedGaussianActor(BoundedActor):
     r"""A tanh-squashed Gaussian policy (SAC): :math:`u \sim \mathcal N(\mu_\phi(s), \operatorname{diag}
     \sigma_\phi(s)^2)`, :math:`a = c + h \tanh(u)`, inside ``[low, high]`` = :math:`[c - h, c + h]`.
 

@@ -79,7 +79,7 @@ class Config(ddpg.Config):
     presets: ClassVar[dict[str, dict]] = PRESETS
 
     clipped_double_q: bool = True
-    """Two critics, and targets from the smaller of their values (False: one critic, as DDPG)."""
+    """Two critics, and targets from the smaller of their values; False keeps one critic, as DDPG."""
     policy_delay: int = 2
     """Critic steps per actor step (and per target-network step), :math:`d`; 1 is DDPG's."""
     target_noise: float = 0.2
