@@ -39,7 +39,7 @@ def chapter_modules():
 def test_every_grader_is_check_name_and_listed_in_all():
     modules = chapter_modules()
     graders = [name for module in modules for name in module.__all__]
-    assert len(modules) == 12 and len(graders) == len(set(graders)) == 25
+    assert len(modules) == 13 and len(graders) == len(set(graders)) == 28
     assert sorted(check.__all__) == sorted(["Verdict", "Failure", *graders])
     for module in modules:
         public = {name for name, value in vars(module).items() if inspect.isfunction(value)

@@ -35,6 +35,7 @@ from rlcourse.check.function_approximation_exercises import lstd, semi_gradient_
 from rlcourse.check.mc_td_exercises import first_visit_mc, lambda_return
 from rlcourse.check.mcts_exercises import mcts_backup, puct_score, uct_score
 from rlcourse.check.mdp_exercises import bellman_backup, policy_evaluation, q_optimality_backup
+from rlcourse.check.offpolicy_actor_critic_exercises import soft_q_target, squashed_log_prob, td3_target
 from rlcourse.check.ppo_exercises import approx_kl, ppo_clip_loss
 from rlcourse.check.reinforce_exercises import reinforce_loss
 from rlcourse.check.selfplay_exercises import alphazero_loss, visit_policy
@@ -50,6 +51,7 @@ __all__ = ["Verdict", "Failure",
            "reinforce_loss",  # reinforce
            "td_errors", "gae",  # actor_critic
            "ppo_clip_loss", "approx_kl",  # ppo
+           "squashed_log_prob", "td3_target", "soft_q_target",  # offpolicy_actor_critic
            "mcts_backup", "uct_score", "puct_score",  # mcts
            "visit_policy", "alphazero_loss",  # selfplay
            "four_in_a_row", "mirror"]  # connect_four
