@@ -17,6 +17,7 @@ parts:
       - file: book/reinforce
       - file: book/actor_critic
       - file: book/ppo
+      - file: book/offpolicy_actor_critic
   - caption: Search and self-play
     chapters:
       - file: book/mcts
