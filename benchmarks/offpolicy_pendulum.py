@@ -2,7 +2,7 @@
 and with fixed temperatures, and PPO, on one evaluation grid; writes the CSV that ``book/offpolicy_actor_critic.md``
 loads.
 
-    nice -n 10 python benchmarks/offpolicy_pendulum.py --seeds 0 1 2 --out rlcourse/data/offpolicy_pendulum.csv
+    nice -n 10 python benchmarks/offpolicy_pendulum.py --seeds 0 1 --out rlcourse/data/offpolicy_pendulum.csv
     python benchmarks/offpolicy_pendulum.py --seeds 0 --variants TD3 SAC --out /tmp/check.csv   # a subset
 
 Every run uses its learner's Pendulum-v1 preset (``Config.for_env``) with one change: all evaluate every
@@ -42,13 +42,13 @@ from rlcourse.returns import discounted_returns
 
 ENV_ID = "Pendulum-v1"
 EVAL_EVERY = 2048
-TD3_STEPS, SAC_STEPS, PPO_STEPS = 12_288, 12_288, 102_400
+TD3_STEPS, SAC_STEPS, PPO_STEPS = 8192, 10_240, 102_400
 MC_EPISODES, MC_STEPS, MC_FIRST, MC_SEED = 3, 600, 200, 3_000_000
 
 #: variant -> (learner module, its changes from the preset)
 VARIANTS = {
-    "DDPG": (ddpg, dict(total_steps=TD3_STEPS, stop_when_solved=False)),
     "TD3": (td3, dict(total_steps=TD3_STEPS, stop_when_solved=False)),
+    "DDPG": (ddpg, dict(total_steps=TD3_STEPS, stop_when_solved=False)),
     "SAC": (sac, dict(total_steps=SAC_STEPS)),
     "PPO": (ppo, dict(total_steps=PPO_STEPS)),
     "TD3 without clipped double Q": (td3, dict(total_steps=TD3_STEPS, stop_when_solved=False,
@@ -141,7 +141,7 @@ def write_csv(path, rows: list[dict]) -> None:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), metavar="VARIANT",
                         help="a subset of: " + ", ".join(VARIANTS))
     parser.add_argument("--out", required=True, help="the CSV to write")
