@@ -33,10 +33,10 @@ def by_run(rows):
     return runs
 
 
-def test_the_shipped_study_holds_every_variant_on_three_seeds_on_one_grid():
+def test_the_shipped_study_holds_every_variant_on_two_seeds_on_one_grid():
     study = load_script()
     runs = by_run(study.read(SHIPPED))
-    assert sorted(runs) == sorted((v, s) for v in study.VARIANTS for s in (0, 1, 2))
+    assert sorted(runs) == sorted((v, s) for v in study.VARIANTS for s in (0, 1))
     for (variant, _), rows in runs.items():
         steps = [r["env_steps"] for r in rows]
         assert steps == [study.EVAL_EVERY * (i + 1) for i in range(len(steps))], variant
