@@ -55,8 +55,8 @@ FINISHED = BUILD / "finished"
 
 #: The chapters, heaviest first (by their measured times), so that the two workers end together; only the order
 #: of the run depends on it. Every chapter is listed (tests/test_conftest.py); one left out would run last.
-CHAPTER_ORDER = ("selfplay", "ppo", "connect_four", "offpolicy_actor_critic", "value_based", "reinforce", "actor_critic", "mc_td",
-                 "function_approximation", "mcts", "concepts", "bandits", "mdp", "scaling")
+CHAPTER_ORDER = ("selfplay", "ppo", "connect_four", "offpolicy_actor_critic", "value_based", "reinforce",
+                 "actor_critic", "mc_td", "function_approximation", "mcts", "concepts", "bandits", "mdp", "scaling")
 
 
 def _run_id(config) -> str | None:
