@@ -70,7 +70,7 @@ MAX_RESTARTS = 3
 
 
 def process_pool(workers: int):
-    """A pool of ``workers`` ``spawn`` processes (:class:`concurrent.futures.ProcessPoolExecutor`)."""
+    """A pool of ``workers`` ``spawn`` processes (``concurrent.futures.ProcessPoolExecutor``)."""
     import concurrent.futures
     import multiprocessing
 
@@ -358,7 +358,7 @@ def _host_port(address: str) -> tuple[str | None, int | None]:
 
 def is_loopback(address: str | None) -> bool:
     """Whether ``address`` is this machine's loopback (``127.x.x.x``, ``::1``, ``localhost``), or None (a new
-    local instance): Ray must then run in its one-machine mode (:func:`_import_ray`), or it dials the machine's
+    local instance): Ray must then run in its one-machine mode (``_import_ray``), or it dials the machine's
     network address instead and never reaches a head that listens on 127.0.0.1.
 
     >>> is_loopback("127.0.0.1:6391"), is_loopback("localhost:6379"), is_loopback("10.0.0.1:6379")
@@ -422,7 +422,7 @@ def init_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
     or, without one, to a new Ray instance on this machine bound to 127.0.0.1, with no dashboard and no usage
     statistics.
 
-    Joining a cluster has a deadline (:data:`CONNECT_TIMEOUT_S`): a head that cannot be reached, or a join that
+    Joining a cluster has a deadline (``CONNECT_TIMEOUT_S``): a head that cannot be reached, or a join that
     does not finish in time, ends in one :class:`~rlcourse.errors.ConfigError` naming the address and what to
     check. Does nothing if Ray is already initialized (a notebook or a test did it). Returns whether it started
     Ray, so that the caller knows whether to shut it down.

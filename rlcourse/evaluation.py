@@ -159,9 +159,9 @@ def evaluate(act: Callable[[np.ndarray], np.ndarray], env_id: str, episodes: int
              seed: int = EVAL_SEED_OFFSET, progress: bool = False) -> EvalResult:
     """One evaluation of ``episodes`` fresh episodes; see :class:`Evaluator`.
 
-    At most :data:`EVAL_BATCH` env copies exist at once: more episodes are played in batches on the same
+    At most ``EVAL_BATCH`` env copies exist at once: more episodes are played in batches on the same
     copies (each batch continues their random stream; the last batch's surplus episodes are dropped), so
-    ``episodes`` up to :data:`EVAL_BATCH` give the same returns as one :class:`Evaluator`. ``progress`` shows
+    ``episodes`` up to ``EVAL_BATCH`` give the same returns as one :class:`Evaluator`. ``progress`` shows
     a progress bar of the episodes on stderr.
     """
     episodes = check_positive("episodes", episodes)

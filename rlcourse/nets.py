@@ -66,7 +66,7 @@ def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.Tanh) -> nn.Seque
       (4): Linear(in_features=16, out_features=2, bias=True)
     )
 
-    The network must fit in memory (:func:`check_network_memory`), so that ``--hidden 1000000,1000000`` is a
+    The network must fit in memory (``check_network_memory``), so that ``--hidden 1000000,1000000`` is a
     one-line error rather than an allocator's failure.
     """
     sizes = [check_positive("a layer size", n) for n in sizes]

@@ -94,7 +94,7 @@ MAX_SEEDS = 10_000
 
 
 def parse_seeds(text: str) -> list[int]:
-    """Seeds from ``0-9``, ``0,3,5`` or a mix (``0-2,7``), in order, without repeats: at most :data:`MAX_SEEDS`
+    """Seeds from ``0-9``, ``0,3,5`` or a mix (``0-2,7``), in order, without repeats: at most ``MAX_SEEDS``
     of them, each from 0 to 2**63 - 1 (:func:`rlcourse.validation.check_seed`), counted before any list is made.
 
     >>> parse_seeds("0-3,7")
@@ -625,7 +625,7 @@ def resume(p: Plan, out) -> tuple[dict[int, dict], list[int]]:
     judged again by today's solving rule from their evaluations) and the indices of the jobs still to run.
 
     A job counts as finished if its ``record.json`` says ``ok`` for the same learner, env, seed and setting,
-    the same rlcourse version and the same whole config (:func:`_finished`), and its evaluations can be read;
+    the same rlcourse version and the same whole config (``_finished``), and its evaluations can be read;
     anything else (a failed run, an older version's run, damaged files) runs again.
     """
     out = pathlib.Path(out)

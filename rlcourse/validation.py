@@ -52,8 +52,8 @@ def _is_whole(value) -> bool:
 
 
 MAX_WHOLE = 2**63 - 1
-"""The largest count or seed taken: what a 64-bit signed integer holds (torch's ``manual_seed`` and NumPy's
-int64 take no more)."""
+"""A count or a seed is at most this, :math:`2^{63} - 1`, what a 64-bit signed integer holds (torch's
+``manual_seed`` and NumPy's int64 take no more)."""
 
 
 MAX_LAYERS = 100
