@@ -27,9 +27,13 @@ its vector envs, including the one step per episode that only resets an env
 from __future__ import annotations
 
 import argparse
+import copy
+import json
 import pathlib
 import sys
+import tempfile
 import time
+from math import nan
 
 import numpy as np
 import torch
@@ -38,8 +42,8 @@ import torch._dynamo  # noqa: F401  (the first step of any optimizer imports it,
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from _report import machine, markdown_table, non_negative_int, positive_int, write_section  # noqa: E402
 
-from rlcourse import dqn  # noqa: E402
-from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold  # noqa: E402
+from rlcourse import checkpoints, dqn  # noqa: E402
+from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, evaluate, solved_threshold  # noqa: E402
 
 ENV_ID = "CartPole-v1"
 EVAL_EVERY = dqn.Config.eval_every  # 2048: the same schedule for both learners
@@ -48,10 +52,36 @@ SB3 = dict(learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_st
            exploration_final_eps=0.04, policy_kwargs=dict(net_arch=[256, 256]))
 
 
-def run_ours(seed: int, budget: int) -> dict:
-    result = dqn.train(dqn.Config(env_id=ENV_ID, seed=seed, total_steps=budget, eval_every=EVAL_EVERY))
-    return {"solved": result.solved, "env_steps": result.evaluations[-1]["env_steps"], "wall_s": result.wall_s,
-            "final": result.final_eval_mean, "gradient_steps": result.gradient_steps}
+def config(seed: int, budget: int, overrides: dict | None = None) -> dqn.Config:
+    """rlcourse's config for one run: the defaults, the budget and the protocol's schedule, and ``overrides``."""
+    return dqn.Config(env_id=ENV_ID, seed=seed, total_steps=budget, eval_every=EVAL_EVERY, **(overrides or {}))
+
+
+def run_ours(seed: int, budget: int, overrides: dict | None = None, folder: pathlib.Path | None = None) -> dict:
+    """One rlcourse run. Steps to solve are the protocol's (the first evaluation with a mean of 475), whatever
+    rule stops training; the wall time is to the stop. The stopped policy is saved, loaded back and plays 100
+    fresh episodes (``eval_100``); so does the policy as it was at the protocol's first pass
+    (``eval_100_at_pass``), which is what stopping there would have kept."""
+    threshold = solved_threshold(ENV_ID)
+    at_pass = {}
+
+    def snapshot(result):
+        if not at_pass and result.evaluations and result.evaluations[-1]["mean"] >= threshold:
+            at_pass.update(row=result.evaluations[-1], net=copy.deepcopy(result.network))
+
+    result = dqn.train(config(seed, budget, overrides), callback=snapshot)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = checkpoints.save(pathlib.Path(folder or tmp) / f"dqn_seed{seed}.safetensors", result.network,
+                                algo="dqn", env_id=ENV_ID)
+        policy, _ = checkpoints.load_policy(path, env_id=ENV_ID)
+    fresh = evaluate(policy.mode, ENV_ID, episodes=100, seed=3_000_000 + seed)
+    passed = bool(at_pass)
+    at_pass_100 = evaluate(at_pass["net"].mode, ENV_ID, episodes=100, seed=3_000_000 + seed).mean if passed else nan
+    return {"solved": passed, "stopped_solved": result.solved,
+            "env_steps": at_pass["row"]["env_steps"] if passed else result.env_steps,
+            "stop_steps": result.env_steps, "wall_s": result.wall_s,
+            "wall_at_pass": at_pass["row"]["wall_s"] if passed else nan, "final": result.final_eval_mean,
+            "gradient_steps": result.gradient_steps, "eval_100": fresh.mean, "eval_100_at_pass": at_pass_100}
 
 
 def run_sb3(seed: int, budget: int) -> dict:
@@ -225,11 +255,56 @@ Median wall time to solve, rlcourse / SB3: **{medians['rlcourse'] / medians['sb3
 """
 
 
+def seed_list(text: str) -> list[int]:
+    """``"100-119,200-239"`` (ranges and single seeds, comma-separated) -> the seeds, in order."""
+    seeds = []
+    for part in text.split(","):
+        first, _, last = part.partition("-")
+        try:
+            seeds += list(range(int(first), int(last or first) + 1))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected seeds such as 100-119,200, got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"expected seeds such as 100-119,200 (0 or more), got {text!r}")
+    return seeds
+
+
+def override(text: str) -> tuple[str, object]:
+    """``"lr=1e-3"`` -> ``("lr", 0.001)``: a field of ``rlcourse.dqn.Config`` and a JSON value (or a string)."""
+    name, sep, value = text.partition("=")
+    if not sep or name not in dqn.Config.__dataclass_fields__:
+        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE with a field of rlcourse.dqn.Config, got {text!r}")
+    try:
+        value = json.loads(value)
+    except json.JSONDecodeError:
+        pass
+    return name, tuple(value) if isinstance(value, list) else value
+
+
+def ours_only(seeds: list[int], budget: int, overrides: dict, jsonl: pathlib.Path | None) -> list[dict]:
+    """rlcourse alone on ``seeds`` (no timings recorded: for tuning on a loaded machine); one line per run."""
+    runs = []
+    for seed in seeds:
+        run = {"seed": seed, "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in overrides.items()},
+               **run_ours(seed, budget, overrides)}
+        runs.append(run)
+        print(json.dumps(run), flush=True)
+        if jsonl is not None:
+            with jsonl.open("a") as f:
+                f.write(json.dumps(run) + "\n")
+    return runs
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=positive_int, default=10)
     parser.add_argument("--first-seed", type=non_negative_int, default=0)
+    parser.add_argument("--seeds-list", type=seed_list, help="seeds such as 100-119,200-219 (instead of --seeds)")
     parser.add_argument("--budget", type=positive_int, default=50_000)
+    parser.add_argument("--set", type=override, action="append", default=[], metavar="FIELD=VALUE",
+                        help="change a field of rlcourse's config (repeatable)")
+    parser.add_argument("--no-sb3", action="store_true", help="rlcourse alone, one JSON line per run, no timings")
+    parser.add_argument("--jsonl", type=pathlib.Path, help="with --no-sb3: append each run's line to this file")
     parser.add_argument("--no-profile", action="store_true", help="skip the profile of where the time goes")
     parser.add_argument("--profile-only", action="store_true", help="only the profile, no side-by-side runs")
     parser.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
@@ -238,9 +313,14 @@ def main() -> None:
     if args.profile_only:
         print(where_the_time_goes(budget=args.budget))
         return
+    seeds = args.seeds_list or list(range(args.first_seed, args.first_seed + args.seeds))
+    overrides = dict(args.set)
+    config(seeds[0], args.budget, overrides)  # a bad field fails here, before any run
+    if args.no_sb3:
+        ours_only(seeds, args.budget, overrides, args.jsonl)
+        return
     import stable_baselines3
 
-    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     section = bench(seeds, args.budget)
     profile = "" if args.no_profile else where_the_time_goes(budget=args.budget)
     command = f"python benchmarks/dqn_vs_sb3.py --seeds {args.seeds} --first-seed {args.first_seed} " \
