@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import os
 import pathlib
 import sys
 import tempfile
@@ -224,35 +225,64 @@ def where_the_time_goes(seed: int = 2, budget: int = 50_000) -> str:
             + per_step_costs() + "\n")
 
 
-def bench(seeds: list[int], budget: int) -> str:
+def median_or_inf(runs: list[dict], key: str) -> float:
+    """The median of ``key`` over ``runs``, a run that did not solve counting as infinite."""
+    return float(np.median([r[key] if r["solved"] else np.inf for r in runs]))
+
+
+def bench(seeds: list[int], budget: int, overrides: dict | None = None) -> tuple[str, dict]:
+    """Both learners on every seed, alternating which goes first; returns the section and the runs."""
     runs = {"rlcourse": [], "sb3": []}
     for i, seed in enumerate(seeds):
         order = ["rlcourse", "sb3"] if i % 2 == 0 else ["sb3", "rlcourse"]
         for name in order:
-            run = run_ours(seed, budget) if name == "rlcourse" else run_sb3(seed, budget)
+            run = run_ours(seed, budget, overrides) if name == "rlcourse" else run_sb3(seed, budget)
+            run["load"] = os.getloadavg()[0]
             runs[name].append(run)
             print(f"seed {seed} {name:8s} solved={run['solved']!s:5s} steps={run['env_steps']:7d} "
-                  f"gradient steps={run['gradient_steps']:6d} wall={run['wall_s']:6.2f}s last eval={run['final']:.1f}",
+                  f"gradient steps={run['gradient_steps']:6d} wall={run['wall_s']:6.2f}s last eval={run['final']:.1f}"
+                  f" load={run['load']:.1f}" + (f" eval100={run['eval_100']:.1f}" if "eval_100" in run else ""),
                   flush=True)
     rows, medians = [], {}
     for name, rs in runs.items():
-        solved = [r for r in rs if r["solved"]]
-        medians[name] = float(np.median([r["wall_s"] for r in solved])) if solved else float("nan")
-        rows.append([name, f"{len(solved)}/{len(rs)}",
-                     f"{np.median([r['env_steps'] for r in solved]):.0f}" if solved else "-",
-                     f"{np.median([r['gradient_steps'] for r in solved]):.0f}" if solved else "-",
-                     f"{medians[name]:.2f}" if solved else "-"])
-    per_seed = markdown_table(["seed"] + [str(s) for s in seeds], [
-        [f"{name} wall s (steps)"] + [f"{r['wall_s']:.1f} ({r['env_steps']})" if r["solved"] else "not solved"
-                                      for r in rs] for name, rs in runs.items()])
-    return f"""### CartPole-v1: solved by the protocol within {budget:,} env steps (evaluation every {EVAL_EVERY:,})
+        medians[name] = {key: median_or_inf(rs, key) for key in ("env_steps", "wall_s")}
+        rows.append([name, f"{sum(r['solved'] for r in rs)}/{len(rs)}", f"{medians[name]['env_steps']:.0f}",
+                     f"{np.median([r['gradient_steps'] for r in rs]):.0f}", f"{medians[name]['wall_s']:.2f}"])
+    ours = runs["rlcourse"]
+    held = [r for r in ours if r["solved"] and r["eval_100"] >= solved_threshold(ENV_ID)]
+    per_seed = markdown_table(
+        ["seed", "rlcourse steps to solve", "rlcourse stopped at", "rlcourse wall s", "100 episodes, loaded back",
+         "held", "SB3 steps to solve", "SB3 wall s", "load (1 min)"],
+        [[seed, r["env_steps"] if r["solved"] else "not solved", r["stop_steps"], f"{r['wall_s']:.1f}",
+          f"{r['eval_100']:.1f}", "yes" if r in held else "no", b["env_steps"] if b["solved"] else "not solved",
+          f"{b['wall_s']:.1f}", f"{r['load']:.1f} / {b['load']:.1f}"] for seed, r, b in zip(seeds, ours, runs["sb3"])])
+    steps_ratio = medians["rlcourse"]["env_steps"] / medians["sb3"]["env_steps"]
+    wall_ratio = medians["rlcourse"]["wall_s"] / medians["sb3"]["wall_s"]
+    section = f"""### CartPole-v1: solved by the protocol within {budget:,} env steps (evaluation every {EVAL_EVERY:,}), seeds {_seed_text(seeds)}
 
-{markdown_table(["learner", "solved", "median env steps", "median gradient steps", "median wall s"], rows)}
+{markdown_table(["learner", "solved", "median env steps to solve", "median gradient steps", "median wall s"], rows)}
 
-Median wall time to solve, rlcourse / SB3: **{medians['rlcourse'] / medians['sb3']:.2f}** (goal: at most 0.5).
+Steps to solve: the first evaluation whose 20 episodes average 475 (the protocol's rule, for both learners);
+rlcourse's wall time runs to its own stop ({_rule_text(overrides)}); a run that does not solve counts as
+infinite in both medians. Median env steps, rlcourse / SB3: **{steps_ratio:.2f}** (goal: at most 0.8); median
+wall time, rlcourse / SB3: **{wall_ratio:.2f}** (goal: at most 0.5). Each stopped rlcourse policy, saved and
+loaded back, plays 100 fresh episodes: **{len(held)}/{len(ours)} solved and held** a mean of at least 475.
 
 {per_seed}
 """
+    return section, runs
+
+
+def _seed_text(seeds: list[int]) -> str:
+    if seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(map(str, seeds))
+
+
+def _rule_text(overrides: dict | None) -> str:
+    c = dqn.Config(**(overrides or {}))
+    what = "every one of an evaluation's 20 episodes at 475" if c.solved_on == "min" else "a mean of 475"
+    return what + (f", {c.solved_after} evaluations in a row" if c.solved_after > 1 else "")
 
 
 def seed_list(text: str) -> list[int]:
@@ -295,6 +325,23 @@ def ours_only(seeds: list[int], budget: int, overrides: dict, jsonl: pathlib.Pat
     return runs
 
 
+def tuning_table(paths: list[pathlib.Path]) -> str:
+    """The ablation: one row per ``--no-sb3 --jsonl`` file (a variant on the tuning seeds)."""
+    threshold, rows = solved_threshold(ENV_ID), []
+    for path in paths:
+        runs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        passed = [r for r in runs if r["solved"]]
+        stopped = [dict(r, solved=r["stopped_solved"], env_steps=r["stop_steps"]) for r in runs]
+        rows.append([path.stem, f"{_seed_text([r['seed'] for r in runs])}", f"{len(passed)}/{len(runs)}",
+                     f"{median_or_inf(runs, 'env_steps'):.0f}",
+                     f"{sum(r['eval_100_at_pass'] >= threshold for r in passed)}/{len(runs)}",
+                     f"{sum(r['stopped_solved'] for r in runs)}/{len(runs)}", f"{median_or_inf(stopped, 'env_steps'):.0f}",
+                     f"{sum(r['stopped_solved'] and r['eval_100'] >= threshold for r in runs)}/{len(runs)}"])
+    return markdown_table(["variant", "seeds", "solved (protocol)", "median steps to solve",
+                           "held 100 episodes if stopped there", "solved by the stricter rule",
+                           "median steps to that stop", "held 100 episodes (saved, loaded)"], rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=positive_int, default=10)
@@ -305,11 +352,16 @@ def main() -> None:
                         help="change a field of rlcourse's config (repeatable)")
     parser.add_argument("--no-sb3", action="store_true", help="rlcourse alone, one JSON line per run, no timings")
     parser.add_argument("--jsonl", type=pathlib.Path, help="with --no-sb3: append each run's line to this file")
+    parser.add_argument("--table", type=pathlib.Path, nargs="+", metavar="JSONL",
+                        help="print the tuning table of these --jsonl files, one row each, and stop")
     parser.add_argument("--no-profile", action="store_true", help="skip the profile of where the time goes")
     parser.add_argument("--profile-only", action="store_true", help="only the profile, no side-by-side runs")
     parser.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.table:
+        print(tuning_table(args.table))
+        return
     if args.profile_only:
         print(where_the_time_goes(budget=args.budget))
         return
@@ -321,22 +373,23 @@ def main() -> None:
         return
     import stable_baselines3
 
-    section = bench(seeds, args.budget)
+    section, _ = bench(seeds, args.budget, overrides)
     profile = "" if args.no_profile else where_the_time_goes(budget=args.budget)
-    command = f"python benchmarks/dqn_vs_sb3.py --seeds {args.seeds} --first-seed {args.first_seed} " \
-              f"--budget {args.budget}"
+    command = "python benchmarks/dqn_vs_sb3.py " + " ".join(sys.argv[1:])
     body = f"""## DQN against Stable-Baselines3 {stable_baselines3.__version__} (RL Zoo hyperparameters), side by side
 
 Command: `{command}`
-Machine: {machine()}.
+Machine: {machine()}; load average (1, 5, 15 min) at the end: {", ".join(f"{x:.1f}" for x in os.getloadavg())}.
+The machine was shared: the wall times are noisy, and the ratio, measured side by side and alternating, is the
+figure to read; each run's 1-minute load average is in the table.
 
-rlcourse: `rlcourse.dqn.Config()` ({_config_line()}).
+rlcourse: `rlcourse.dqn.Config()` ({_config_line()}){f", with {overrides}" if overrides else ""}.
 
 {section}
 {profile}"""
     print(body)
     if not args.no_write:
-        write_section(f"dqn_vs_sb3_seeds{args.first_seed}-{args.first_seed + args.seeds - 1}", body)
+        write_section(f"dqn_vs_sb3_seeds{_seed_text(seeds)}", body)
 
 
 def _config_line() -> str:
