@@ -74,6 +74,21 @@ def test_config_checks():
         dqn.Config(gradient_steps=0)
     with pytest.raises(ConfigError, match="seed must be a whole number, 0 or more, got -3"):
         dqn.Config(seed=-3)
+    with pytest.raises(ConfigError, match="solved_on must be one of 'mean', 'min', got 'median'"):
+        dqn.Config(solved_on="median")
+    with pytest.raises(ConfigError, match="solved_after must be a positive whole number"):
+        dqn.Config(solved_after=0)
+
+
+def test_the_stopping_rule_is_the_protocols_unless_asked_for_a_stricter_one():
+    assert dqn.Config().solved_rule == ("mean", 1)
+    assert dqn.Config(solved_on="min", solved_after=2).solved_rule == ("min", 2)
+    # the schedule that ends DQN's loop reads the rule from the config
+    from rlcourse.evaluation import EvaluationSchedule
+
+    schedule = EvaluationSchedule(dqn.Config(solved_on="min", solved_after=3), 0.0)
+    assert (schedule.statistic, schedule.consecutive) == ("min", 3)
+    schedule.evaluator.close()
 
 
 def test_the_q_network_acts_by_its_argmax_in_numpy_as_in_torch():
