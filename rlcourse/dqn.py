@@ -174,8 +174,10 @@ class Config(LearnerConfig):
     r"""Exploration :math:`\epsilon` at the first step."""
     eps_end: float = 0.05
     r"""Exploration :math:`\epsilon` at the end of the schedule and after it."""
-    eps_decay_steps: int = 10_000
-    r"""Env steps over which :math:`\epsilon` falls linearly from ``eps_start`` to ``eps_end``."""
+    eps_decay_steps: int = 5_000
+    r"""Env steps over which :math:`\epsilon` falls linearly from ``eps_start`` to ``eps_end`` (5,000: on the
+    tuning seeds 100-105, the median env steps to solve fell from 22,528 with 10,000 to 16,384;
+    ``benchmarks/RESULTS.md``)."""
     bootstrap_truncation: bool = True
     """Bootstrap from the final observation at a time limit; False treats the cut as a death (a mistake, kept to
     measure it)."""
