@@ -274,6 +274,8 @@ loaded back, plays 100 fresh episodes: **{len(held)}/{len(ours)} solved and held
 
 
 def _seed_text(seeds: list[int]) -> str:
+    if len(seeds) == 1:
+        return str(seeds[0])
     if seeds == list(range(seeds[0], seeds[-1] + 1)):
         return f"{seeds[0]}-{seeds[-1]}"
     return ", ".join(map(str, seeds))
@@ -332,14 +334,18 @@ def tuning_table(paths: list[pathlib.Path]) -> str:
         runs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
         passed = [r for r in runs if r["solved"]]
         stopped = [dict(r, solved=r["stopped_solved"], env_steps=r["stop_steps"]) for r in runs]
-        rows.append([path.stem, f"{_seed_text([r['seed'] for r in runs])}", f"{len(passed)}/{len(runs)}",
+        strict = dqn.Config(**{k: v for k, v in runs[0]["overrides"].items() if k.startswith("solved_")}).solved_rule
+        rows.append([path.stem, _seed_text([r["seed"] for r in runs]), f"{len(passed)}/{len(runs)}",
                      f"{median_or_inf(runs, 'env_steps'):.0f}",
-                     f"{sum(r['eval_100_at_pass'] >= threshold for r in passed)}/{len(runs)}",
-                     f"{sum(r['stopped_solved'] for r in runs)}/{len(runs)}", f"{median_or_inf(stopped, 'env_steps'):.0f}",
-                     f"{sum(r['stopped_solved'] and r['eval_100'] >= threshold for r in runs)}/{len(runs)}"])
+                     f"{sum(r['eval_100_at_pass'] >= threshold for r in passed)}/{len(runs)}"]
+                    + ([f"{sum(r['stopped_solved'] for r in runs)}/{len(runs)}",
+                        f"{median_or_inf(stopped, 'env_steps'):.0f}",
+                        f"{sum(r['stopped_solved'] and r['eval_100'] >= threshold for r in runs)}/{len(runs)}"]
+                       if strict != ("mean", 1) else ["-", "-", "-"]))
     return markdown_table(["variant", "seeds", "solved (protocol)", "median steps to solve",
-                           "held 100 episodes if stopped there", "solved by the stricter rule",
-                           "median steps to that stop", "held 100 episodes (saved, loaded)"], rows)
+                           "held 100 episodes if stopped there",
+                           "solved by every episode at 475", "median steps to that stop",
+                           "held 100 episodes (stopped there; saved, loaded)"], rows)
 
 
 def main() -> None:
