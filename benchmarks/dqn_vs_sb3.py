@@ -44,6 +44,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from _report import machine, markdown_table, non_negative_int, positive_int, write_section  # noqa: E402
 
 from rlcourse import checkpoints, dqn  # noqa: E402
+from rlcourse.errors import ConfigError  # noqa: E402
 from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, evaluate, solved_threshold  # noqa: E402
 
 ENV_ID = "CartPole-v1"
@@ -258,7 +259,8 @@ def bench(seeds: list[int], budget: int, overrides: dict | None = None) -> tuple
           f"{b['wall_s']:.1f}", f"{r['load']:.1f} / {b['load']:.1f}"] for seed, r, b in zip(seeds, ours, runs["sb3"])])
     steps_ratio = medians["rlcourse"]["env_steps"] / medians["sb3"]["env_steps"]
     wall_ratio = medians["rlcourse"]["wall_s"] / medians["sb3"]["wall_s"]
-    section = f"""### CartPole-v1: solved by the protocol within {budget:,} env steps (evaluation every {EVAL_EVERY:,}), seeds {_seed_text(seeds)}
+    title = f"solved by the protocol within {budget:,} env steps (evaluation every {EVAL_EVERY:,})"
+    section = f"""### CartPole-v1: {title}, seeds {_seed_text(seeds)}
 
 {markdown_table(["learner", "solved", "median env steps to solve", "median gradient steps", "median wall s"], rows)}
 
@@ -348,6 +350,16 @@ def tuning_table(paths: list[pathlib.Path]) -> str:
                            "held 100 episodes (stopped there; saved, loaded)"], rows)
 
 
+def seed_table(path: pathlib.Path) -> str:
+    """One row per run of a ``--no-sb3 --jsonl`` file: steps to solve, and the saved policy on 100 episodes."""
+    runs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    threshold = solved_threshold(ENV_ID)
+    return markdown_table(
+        ["seed", "env steps to solve (protocol)", "stopped at", "100 episodes, saved and loaded back", "held"],
+        [[r["seed"], r["env_steps"] if r["solved"] else "not solved", r["stop_steps"], f"{r['eval_100']:.1f}",
+          "yes" if r["solved"] and r["eval_100"] >= threshold else "no"] for r in runs])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=positive_int, default=10)
@@ -367,13 +379,18 @@ def main() -> None:
     torch.set_num_threads(1)
     if args.table:
         print(tuning_table(args.table))
+        if len(args.table) == 1:
+            print("\n" + seed_table(args.table[0]))
         return
     if args.profile_only:
         print(where_the_time_goes(budget=args.budget))
         return
     seeds = args.seeds_list or list(range(args.first_seed, args.first_seed + args.seeds))
     overrides = dict(args.set)
-    config(seeds[0], args.budget, overrides)  # a bad field fails here, before any run
+    try:
+        config(seeds[0], args.budget, overrides)  # a bad value fails here, in one line, before any run
+    except ConfigError as err:
+        parser.error(str(err))
     if args.no_sb3:
         ours_only(seeds, args.budget, overrides, args.jsonl)
         return

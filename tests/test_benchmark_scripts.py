@@ -178,6 +178,11 @@ def test_a_bad_file_or_folder_gets_one_line(case, files):
     ("c4_value_fit.py", ["--games", "-2"], "argument --games: expected a positive whole number, got -2"),
     ("c4_learning_curve.py", ["somewhere", "--simulations", "many"],
      "argument --simulations: expected a whole number, got 'many'"),
+    ("dqn_vs_sb3.py", ["--no-sb3", "--seeds-list", "100-x"],
+     "argument --seeds-list: expected seeds such as 100-119,200, got '100-x'"),
+    ("dqn_vs_sb3.py", ["--no-sb3", "--set", "learning_rate=1"],
+     "argument --set: expected FIELD=VALUE with a field of rlcourse.dqn.Config, got 'learning_rate=1'"),
+    ("dqn_vs_sb3.py", ["--no-sb3", "--set", "solved_on=median"], "solved_on must be one of 'mean', 'min', got 'median'"),
 ])
 def test_a_bad_count_gets_argparse_usage_and_one_error_line(script, args, shown):
     done = run_script(script, *args)
