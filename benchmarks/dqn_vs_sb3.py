@@ -2,7 +2,16 @@
 
     pip install -e ".[bench]" -c constraints.txt
     python benchmarks/dqn_vs_sb3.py [--seeds 10] [--first-seed 0] [--budget 50000]
+    python benchmarks/dqn_vs_sb3.py --seeds-list 1000-1019 --no-profile   # the unseen seeds
+    python benchmarks/dqn_vs_sb3.py --no-sb3 --seeds-list 100-105 --set eps_decay_steps=10000 --jsonl a.jsonl
+    python benchmarks/dqn_vs_sb3.py --table a.jsonl b.jsonl   # the tuning table of such runs, a row each
     python benchmarks/dqn_vs_sb3.py --profile-only     # where rlcourse's time goes, one run
+
+``--no-sb3`` runs rlcourse alone, untimed (for tuning on a loaded machine), with ``--set FIELD=VALUE``
+changes to its config, one JSON line per run. Steps to solve are always the protocol's (the first evaluation
+with a mean of 475), whatever rule stops rlcourse's training (``--set solved_on=min`` asks for a stricter one);
+a run that does not solve counts as infinite in every median. Each stopped rlcourse policy is saved, loaded
+back and plays 100 fresh episodes: it *holds* if they average at least 475.
 
 For each seed, alternating which goes first, both learners train on CartPole-v1
 under one protocol (``rlcourse.evaluation``): every ``EVAL_EVERY`` env steps, 20
