@@ -361,8 +361,8 @@ def is_loopback(address: str | None) -> bool:
     local instance): Ray must then run in its one-machine mode (``_import_ray``), or it dials the machine's
     network address instead and never reaches a head that listens on 127.0.0.1.
 
-    >>> is_loopback("127.0.0.1:6391"), is_loopback("localhost:6379"), is_loopback("10.0.0.1:6379")
-    (True, True, False)
+    >>> [is_loopback(a) for a in ("127.0.0.1:6391", "localhost:6379", "10.0.0.1:6379")]
+    [True, True, False]
     """
     if address is None:
         return True

@@ -131,8 +131,8 @@ def policy_classes() -> dict[str, type]:
     :data:`rlcourse.learner.LEARNERS`.
 
     >>> sorted(policy_classes())  # doctest: +NORMALIZE_WHITESPACE
-    ['ActorCritic', 'CategoricalPolicy', 'DeterministicActor', 'PolicyValueNet', 'QNetwork',
-     'SquashedGaussianActor']
+    ['ActorCritic', 'CategoricalPolicy', 'DeterministicActor', 'PolicyValueNet',
+     'QNetwork', 'SquashedGaussianActor']
     """
     classes = (spec.network_class() for spec in LEARNERS.values())
     return {cls.__name__: cls for cls in classes}

@@ -93,9 +93,10 @@ def seed_int(text: str) -> int:
     """An argparse ``type`` for a seed: :func:`rlcourse.validation.check_seed`'s rule, a whole number from 0 to
     2**63 - 1 (NumPy refuses negative seeds; torch's ``manual_seed`` overflows at 2**64).
 
-    >>> seed_int("18446744073709551616")
+    >>> seed_int("18446744073709551616")  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
-    argparse.ArgumentTypeError: expected a whole number from 0 to 2**63 - 1, got 18446744073709551616
+    argparse.ArgumentTypeError: expected a whole number from 0 to 2**63 - 1,
+    got 18446744073709551616
     """
     from rlcourse.validation import check_seed
 

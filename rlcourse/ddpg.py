@@ -15,14 +15,17 @@ and the actor climbs the critic along the action, by the deterministic policy gr
 .. math::
 
     \nabla_\phi J = \mathbb E_s\big[\nabla_a Q_\theta(s, a)\big|_{a = \mu_\phi(s)}\, \nabla_\phi \mu_\phi(s)\big],
-    \qquad \text{that is, minimise} \; -\frac1B \sum Q_\theta\big(s, \mu_\phi(s)\big).
+
+    \text{that is, minimise} \; -\frac1B \sum Q_\theta\big(s, \mu_\phi(s)\big).
 
 It explores by adding Gaussian noise :math:`\mathcal N(0, (\sigma h)^2)` to :math:`\mu_\phi(s)` (``action_noise``
 :math:`\sigma`, in units of the action box's half-range :math:`h`), clipped to the bounds. The loop around
 the update (acting, replay, bursts of gradient steps, evaluation) is :func:`rlcourse.offpolicy.run`'s;
 :mod:`rlcourse.td3` builds its three fixes on this module's :class:`Agent`.
 
->>> result = train(Config(seed=0, total_steps=600, learning_starts=300, eval_every=600, eval_episodes=2))
+>>> config = Config(seed=0, total_steps=600, learning_starts=300, eval_every=600,
+...                 eval_episodes=2)
+>>> result = train(config)
 >>> result.env_steps, result.gradient_steps, type(result.network).__name__
 (600, 320, 'DeterministicActor')
 """

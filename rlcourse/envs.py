@@ -148,9 +148,9 @@ def continuous_actions(space: gym.Space, env_id: str, algo: str,
 
     >>> continuous_actions(gym.spaces.Discrete(2), "CartPole-v1", "SAC")  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
-    rlcourse.errors.UnsupportedSpaceError: SAC needs a continuous (Box) action space (its actor outputs real
-    numbers), but CartPole-v1 has discrete actions, Discrete(2); train DQN or PPO instead: rlcourse train dqn
-    --env CartPole-v1
+    rlcourse.errors.UnsupportedSpaceError: SAC needs a continuous (Box) action space
+    (its actor outputs real numbers), but CartPole-v1 has discrete actions,
+    Discrete(2); train DQN or PPO instead: rlcourse train dqn --env CartPole-v1
     """
     if isinstance(space, gym.spaces.Discrete):
         names = " or ".join(name.upper() for name in discrete_alternatives)

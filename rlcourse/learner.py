@@ -227,9 +227,10 @@ def learner(name: str, kind: str = "env") -> Learner:
     """The registered learner ``name`` of this ``kind``; an unknown name is a one-line
     :class:`~rlcourse.errors.ConfigError` that lists the known ones.
 
-    >>> learner("sarsa")
+    >>> learner("sarsa")  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
-    rlcourse.errors.ConfigError: unknown learner 'sarsa'; use reinforce, a2c, ppo, dqn, ddpg, td3 or sac
+    rlcourse.errors.ConfigError: unknown learner 'sarsa';
+    use reinforce, a2c, ppo, dqn, ddpg, td3 or sac
     """
     spec = LEARNERS.get(name)
     if spec is None or spec.kind != kind:

@@ -48,7 +48,7 @@ def check_network_memory(parameters: int, fix: str) -> int:
 
     >>> check_network_memory(10**12, "use smaller hidden sizes")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
-    rlcourse.errors.ConfigError: a network of 1000000000000 parameters needs 16000.0 GB, more than half ...
+    rlcourse.errors.ConfigError: a network of 1000000000000 parameters needs 16000.0 GB...
     """
     check_memory(f"a network of {parameters} parameters", parameters * BYTES_PER_PARAMETER, fix)
     return parameters

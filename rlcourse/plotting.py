@@ -87,7 +87,8 @@ def sweep_figure(evaluations: dict[str, list[tuple[Sequence[float], Sequence[flo
     before its first it has none, so a band starts at the first evaluation of any of its runs. A name without
     a curve draws nothing; ``threshold`` is a dashed line.
 
-    >>> fig = sweep_figure({"lr=0.01": [([10, 20], [9.0, 30.0]), ([10], [12.0])]}, threshold=475)
+    >>> curves = {"lr=0.01": [([10, 20], [9.0, 30.0]), ([10], [12.0])]}
+    >>> fig = sweep_figure(curves, threshold=475)
     >>> [line.get_label() for line in fig.axes[0].get_lines()][:1]
     ['lr=0.01']
     """

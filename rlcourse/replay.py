@@ -70,8 +70,10 @@ class ReplayBuffer:
             continuous ones.
 
     >>> buffer = ReplayBuffer(4, obs_dim=3, action_shape=(1,), action_dtype=np.float32)
-    >>> buffer.add(np.zeros((2, 3)), [[0.5], [-2.0]], [1.0, 2.0], np.ones((2, 3)), [False, False], [False, True])
-    >>> buffer.actions[:2].tolist(), buffer.sample(2, np.random.default_rng(0)).actions.shape
+    >>> buffer.add(np.zeros((2, 3)), [[0.5], [-2.0]], [1.0, 2.0], np.ones((2, 3)),
+    ...            [False, False], [False, True])
+    >>> batch = buffer.sample(2, np.random.default_rng(0))
+    >>> buffer.actions[:2].tolist(), batch.actions.shape
     ([[0.5], [-2.0]], (2, 1))
     """
 
@@ -145,11 +147,14 @@ class VectorRecorder:
     a truncated step's ``next_obs`` is the episode's final observation.
 
     >>> from types import SimpleNamespace
-    >>> buffer, result = ReplayBuffer(8, obs_dim=1), SimpleNamespace(episode_returns=[], episode_steps=[], env_steps=0)
+    >>> buffer = ReplayBuffer(8, obs_dim=1)
+    >>> result = SimpleNamespace(episode_returns=[], episode_steps=[], env_steps=0)
     >>> recorder = VectorRecorder(buffer, num_envs=1)
-    >>> for t, end in enumerate([False, True, False]):  # the third step is the autoreset: not stored
+    >>> # the third step is the autoreset: not stored
+    >>> for t, end in enumerate([False, True, False]):
     ...     result.env_steps += 1
-    ...     recorder.record(result, [[t]], [0], [1.0], [[t + 1]], np.array([False]), np.array([end]))
+    ...     recorder.record(result, [[t]], [0], [1.0], [[t + 1]], np.array([False]),
+    ...                     np.array([end]))
     >>> len(buffer), result.episode_returns, result.episode_steps
     (2, [2.0], [2])
     """

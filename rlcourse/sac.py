@@ -22,7 +22,9 @@ constant :math:`-\sum_i \log h_i` of the rescaling to the env's bounds (as Stabl
 the gradients do not see it, and the default target entropy :math:`-d` is meant for that scale. The loop
 around the update is :func:`rlcourse.offpolicy.run`'s; it explores by sampling the actor.
 
->>> result = train(Config(seed=0, total_steps=600, learning_starts=300, eval_every=600, eval_episodes=2))
+>>> config = Config(seed=0, total_steps=600, learning_starts=300, eval_every=600,
+...                 eval_episodes=2)
+>>> result = train(config)
 >>> result.env_steps, sorted(result.diagnostics[-1])  # doctest: +NORMALIZE_WHITESPACE
 (600, ['actor_loss', 'alpha', 'critic_loss', 'entropy', 'env_steps', 'q_mean'])
 """
@@ -59,8 +61,9 @@ def squashed_log_prob(u, mean, log_std, scale=None) -> torch.Tensor:
 
     .. math::
 
-        \log \pi(a \mid s) = \sum_i \Big[\log \mathcal N(u_i; \mu_i, \sigma_i) - \log\big(1 - \tanh(u_i)^2\big)
-        \Big] \; \Big(- \sum_i \log h_i \text{ with a scale}\Big),
+        \log \pi(a \mid s) &= \sum_i \Big[\log \mathcal N(u_i; \mu_i, \sigma_i)
+            - \log\big(1 - \tanh(u_i)^2\big)\Big] \\
+        &\quad \Big(- \sum_i \log h_i \text{ with a scale}\Big),
 
     with the stable form :math:`\log(1 - \tanh(u)^2) = 2(\log 2 - u - \operatorname{softplus}(-2u))`, which
     stays finite where :math:`\tanh(u)` rounds to :math:`\pm 1`.
@@ -71,7 +74,8 @@ def squashed_log_prob(u, mean, log_std, scale=None) -> torch.Tensor:
         scale: the half-range :math:`h` of the action box, a float or ``(act_dim,)``; None for the density of
             :math:`\tanh(u)` itself, in :math:`(-1, 1)^d` (what SAC uses).
 
-    >>> # at u = 0 the tanh does not stretch: the Gaussian's density at its mean, log(1/sqrt(2 pi))
+    >>> # at u = 0 the tanh does not stretch: the Gaussian's density at its
+    >>> # mean, log(1/sqrt(2 pi))
     >>> squashed_log_prob(torch.zeros(1, 1), torch.zeros(1, 1), torch.zeros(1, 1))
     tensor([-0.9189])
     """
@@ -92,8 +96,10 @@ def squashed_sample(mean: torch.Tensor, log_std: torch.Tensor, center, half_rang
     ``mean``, ``log_std`` ``(B, act_dim)`` -> ``a`` ``(B, act_dim)``, ``log_prob`` ``(B,)``. The action is a
     differentiable function of :math:`\mu` and :math:`\sigma`.
 
-    >>> a, log_prob = squashed_sample(torch.zeros(4, 1), torch.full((4, 1), -30.0), 0.0, 2.0)
-    >>> a.abs().max().item() < 1e-6, log_prob.shape  # sigma ~ 0: the action is c + h tanh(mu) = 0
+    >>> mean, log_std = torch.zeros(4, 1), torch.full((4, 1), -30.0)
+    >>> a, log_prob = squashed_sample(mean, log_std, 0.0, 2.0)
+    >>> # sigma ~ 0: the action is c + h tanh(mu) = 0
+    >>> a.abs().max().item() < 1e-6, log_prob.shape
     (True, torch.Size([4]))
     """
     u = mean + log_std.exp() * torch.randn(mean.shape, generator=generator)
@@ -126,7 +132,8 @@ def temperature_loss(log_alpha: torch.Tensor, log_prob: torch.Tensor, target_ent
 
     >>> log_alpha = torch.zeros((), requires_grad=True)
     >>> # entropy estimate -mean(log_prob) = -1, below the target 0
-    >>> temperature_loss(log_alpha, torch.tensor([0.5, 1.5]), target_entropy=0.0).backward()
+    >>> log_prob = torch.tensor([0.5, 1.5])
+    >>> temperature_loss(log_alpha, log_prob, target_entropy=0.0).backward()
     >>> log_alpha.grad  # negative: a descent step raises alpha
     tensor(-1.)
     """

@@ -15,7 +15,9 @@ over-estimation of :math:`Q`.
 
 Each fix is a field, so that each can be switched off alone (all three off is DDPG with TD3's defaults).
 
->>> result = train(Config(seed=0, total_steps=600, learning_starts=300, eval_every=600, eval_episodes=2))
+>>> config = Config(seed=0, total_steps=600, learning_starts=300, eval_every=600,
+...                 eval_episodes=2)
+>>> result = train(config)
 >>> result.env_steps, result.gradient_steps, len(result.diagnostics) > 0
 (600, 320, True)
 """
@@ -42,7 +44,8 @@ def smoothed_target_action(next_action, noise, noise_clip, low, high) -> torch.T
     ``next_action`` :math:`\mu_{\bar\phi}(s')` and ``noise`` :math:`\varepsilon` are ``(B, act_dim)``;
     ``noise_clip`` :math:`c`, ``low`` and ``high`` are floats or ``(act_dim,)``. Returns ``(B, act_dim)``.
 
-    >>> smoothed_target_action([[0.9], [0.0], [-0.5]], [[0.3], [-2.0], [0.1]], 0.5, -1.0, 1.0)
+    >>> noise = [[0.3], [-2.0], [0.1]]
+    >>> smoothed_target_action([[0.9], [0.0], [-0.5]], noise, 0.5, -1.0, 1.0)
     tensor([[ 1.0000],
             [-0.5000],
             [-0.4000]])
@@ -58,7 +61,8 @@ def clipped_double_q_target(rewards, next_q1, next_q2, terminated, gamma: float)
     r"""The clipped double-Q target :math:`y = r + \gamma\,(1 - d^\text{term}) \min(Q_{\bar\theta_1}(s', a'),
     Q_{\bar\theta_2}(s', a'))`, all ``(B,)``; a truncation bootstraps, only a termination zeroes the future.
 
-    >>> clipped_double_q_target([1.0, 1.0], [10.0, 4.0], [6.0, 8.0], [False, True], gamma=0.5)
+    >>> q1, q2 = [10.0, 4.0], [6.0, 8.0]
+    >>> clipped_double_q_target([1.0, 1.0], q1, q2, [False, True], gamma=0.5)
     tensor([4., 1.])
     """
     return ddpg.ddpg_target(rewards, torch.minimum(torch.as_tensor(next_q1, dtype=torch.float32),

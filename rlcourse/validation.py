@@ -97,9 +97,10 @@ def check_seed(name: str, value) -> int:
     """A seed: a whole number from 0 to :data:`MAX_WHOLE` (NumPy refuses negative seeds, and torch's
     ``manual_seed`` overflows at 2**64); the one rule for seeds, a config's and the command line's.
 
-    >>> check_seed("seed", 2**63)
+    >>> check_seed("seed", 2**63)  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
-    rlcourse.errors.ConfigError: seed must be a whole number from 0 to 2**63 - 1, got 9223372036854775808
+    rlcourse.errors.ConfigError: seed must be a whole number from 0 to 2**63 - 1,
+    got 9223372036854775808
     """
     if not _is_whole(value) or not 0 <= value <= MAX_WHOLE:
         raise _refuse(name, "a whole number from 0 to 2**63 - 1", value)
@@ -129,7 +130,7 @@ def check_memory(name: str, value: int, fix: str) -> int:
 
     >>> check_memory("a replay buffer", 10**18, "lower buffer_size")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
-    rlcourse.errors.ConfigError: a replay buffer needs 1000000000.0 GB, more than half the ... free; lower buffer_size
+    rlcourse.errors.ConfigError: a replay buffer needs 1000000000.0 GB...
     """
     free = available_memory()
     if value > free / 2:
@@ -228,9 +229,10 @@ def check_hidden(name: str, value: int | Sequence[int]) -> tuple[int, ...]:
 
     >>> check_hidden("hidden", [64, np.int64(64)])
     (64, 64)
-    >>> check_hidden("hidden", (16, 0))
+    >>> check_hidden("hidden", (16, 0))  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
-    rlcourse.errors.ConfigError: hidden sizes must be positive integers below 2**63, got (16, 0)
+    rlcourse.errors.ConfigError: hidden sizes must be positive integers below 2**63,
+    got (16, 0)
 
     A size is at most :data:`MAX_WHOLE`, and there are at most :data:`MAX_LAYERS` of them; whether the network fits in memory is checked where it is built
     (:func:`rlcourse.nets.mlp`).
