@@ -60,3 +60,42 @@ def load_c4_agent(path, script: str, needs: tuple[str, ...] = (), what: str = FI
     path = pathlib.Path(path)
     name = "shipped" if path.resolve() == shipped_agent("connect4").resolve() else path.name
     return net, checkpoint, name
+
+
+def sb3_by_protocol(make_model, env_id: str, seed: int, budget: int, eval_every: int) -> dict:
+    """Train the Stable-Baselines3 model that ``make_model()`` builds for up to ``budget`` env steps, judged by the
+    protocol as rlcourse's learners are: every ``eval_every`` env steps, 20 deterministic episodes on an
+    evaluation env seeded ``seed +`` ``EVAL_SEED_OFFSET`` (the same :class:`rlcourse.evaluation.Evaluator`),
+    stopped at the first mean at the env's threshold. The clock starts before the evaluation env and the model are
+    made (as in rlcourse's loops) and stops at the end of the passing evaluation. Returns ``solved``,
+    ``env_steps`` (to solve, or the budget's end), ``wall_s``, ``final`` (the last evaluation's mean) and
+    ``gradient_steps``."""
+    import time
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold
+
+    threshold = solved_threshold(env_id)
+    state = {"solved": False, "final": float("nan"), "next": eval_every, "steps": 0, "wall": 0.0}
+    start = time.perf_counter()
+    evaluator = Evaluator(env_id, 20, seed=seed + EVAL_SEED_OFFSET)  # inside the clock, as in rlcourse's loops
+
+    class ProtocolEval(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= state["next"]:
+                state["next"] += eval_every
+                mean = evaluator(lambda obs: self.model.predict(obs, deterministic=True)[0]).mean
+                state.update(final=mean, steps=self.num_timesteps, wall=time.perf_counter() - start)
+                if mean >= threshold:
+                    state["solved"] = True
+                    return False
+            return True
+
+    model = make_model()
+    model.learn(total_timesteps=budget, callback=ProtocolEval())
+    if not state["solved"]:
+        state.update(steps=model.num_timesteps, wall=time.perf_counter() - start)
+    evaluator.close()
+    return {"solved": state["solved"], "env_steps": state["steps"], "wall_s": state["wall"], "final": state["final"],
+            "gradient_steps": int(model._n_updates)}

@@ -35,10 +35,10 @@ import torch
 import torch._dynamo  # noqa: F401  (the first step of any optimizer imports it, seconds: kept out of both learners)
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from _report import machine, markdown_table, non_negative_int, positive_int, write_section  # noqa: E402
+from _report import (machine, markdown_table, non_negative_int, positive_int, sb3_by_protocol,  # noqa: E402
+                     write_section)
 
 from rlcourse import sac  # noqa: E402
-from rlcourse.evaluation import EVAL_SEED_OFFSET, Evaluator, solved_threshold  # noqa: E402
 from rlcourse.offpolicy import Batch  # noqa: E402
 
 EVAL_EVERY = 1000
@@ -59,33 +59,13 @@ def run_ours(env_id: str, seed: int, budget: int) -> dict:
 
 def run_sb3(env_id: str, seed: int, budget: int) -> dict:
     from stable_baselines3 import SAC
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
 
-    threshold = solved_threshold(env_id)
-    state = {"solved": False, "final": float("nan"), "next": EVAL_EVERY, "steps": 0, "wall": 0.0}
-    start = time.perf_counter()
-    evaluator = Evaluator(env_id, 20, seed=seed + EVAL_SEED_OFFSET)  # inside the clock, as in rlcourse's loop
+    def make_model():
+        return SAC("MlpPolicy", make_vec_env(env_id, n_envs=1, seed=seed), seed=seed, device="cpu", verbose=0,
+                   **SB3[env_id])
 
-    class ProtocolEval(BaseCallback):
-        def _on_step(self) -> bool:
-            if self.num_timesteps >= state["next"]:
-                state["next"] += EVAL_EVERY
-                mean = evaluator(lambda obs: self.model.predict(obs, deterministic=True)[0]).mean
-                state.update(final=mean, steps=self.num_timesteps, wall=time.perf_counter() - start)
-                if mean >= threshold:
-                    state["solved"] = True
-                    return False
-            return True
-
-    model = SAC("MlpPolicy", make_vec_env(env_id, n_envs=1, seed=seed), seed=seed, device="cpu", verbose=0,
-                **SB3[env_id])
-    model.learn(total_timesteps=budget, callback=ProtocolEval())
-    if not state["solved"]:
-        state.update(steps=model.num_timesteps, wall=time.perf_counter() - start)
-    evaluator.close()
-    return {"solved": state["solved"], "env_steps": state["steps"], "wall_s": state["wall"], "final": state["final"],
-            "gradient_steps": int(model._n_updates)}
+    return sb3_by_protocol(make_model, env_id, seed, budget, EVAL_EVERY)
 
 
 def _per_call_us(fn, repeat: int, rounds: int = 5) -> float:
