@@ -86,6 +86,7 @@ def test_sigterm_keeps_alphazeros_last_finished_iteration(tmp_path):
 
 @pytest.mark.slow
 def test_sigterm_stops_a_sweep_which_keeps_its_finished_runs(tmp_path, capsys):
+    before = signal.getsignal(signal.SIGTERM)
     from rlcourse.cli import main
     from test_backends import interrupt_main_thread_when
 
@@ -97,4 +98,6 @@ def test_sigterm_stops_a_sweep_which_keeps_its_finished_runs(tmp_path, capsys):
     assert status == 143 and sent, err
     assert "rlcourse: terminated (SIGTERM);" in err and "of 41 runs finished and kept in" in err
     assert (tmp_path / "runs.csv").is_file() and first.is_file()
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is gone once main returns
+    # main's handler is gone once it returns: the one before it is back (SIG_DFL, or another library's, such as
+    # Ray's after a Ray test in the same worker)
+    assert signal.getsignal(signal.SIGTERM) is before
