@@ -97,7 +97,9 @@ class Config:
     channels: int = 32
     """Convolution channels of the network."""
     blocks: int = 2
-    """Convolution layers after the first."""
+    """Convolution layers after the first (with ``residual``: residual blocks of two convolutions each)."""
+    residual: bool = False
+    """A residual trunk with batch normalization (:class:`rlcourse.nets.PolicyValueNet`) instead of the plain one."""
     lr: float = 2e-3
     """Adam's learning rate at the first iteration."""
     lr_final: float = 1.0
@@ -155,7 +157,7 @@ PRESETS = {
 def make_net(game: Game, config: Config, seed: int | None = None) -> PolicyValueNet:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(config.seed if seed is None else seed)
-        return PolicyValueNet(game.rows, game.cols, game.n_actions, config.channels, config.blocks)
+        return PolicyValueNet(game.rows, game.cols, game.n_actions, config.channels, config.blocks, config.residual)
 
 
 def self_play_settings(config: Config) -> dict:

@@ -30,7 +30,7 @@ import torch
 from torch import nn
 
 from rlcourse.errors import ConfigError
-from rlcourse.validation import MAX_LAYERS, check_hidden, check_memory, check_non_negative, check_positive
+from rlcourse.validation import MAX_LAYERS, check_flag, check_hidden, check_memory, check_non_negative, check_positive
 from rlcourse.returns import merge_moments
 
 __all__ = ["mlp", "CategoricalPolicy", "NumpyActor", "ObsNormalizer", "ActorCritic", "gsde_std", "gsde_noise",
@@ -691,6 +691,20 @@ def denormals_flushed() -> Iterator[None]:
         torch.set_flush_denormal(False)
 
 
+class ResidualBlock(nn.Module):
+    r"""Two 3x3 convolutions with batch normalization and a skip connection, ``(B, C, H, W)`` to the same:
+    :math:`h \mapsto \mathrm{relu}(h + \mathrm{BN}(W_2 * \mathrm{relu}(\mathrm{BN}(W_1 * h))))`."""
+
+    def __init__(self, channels: int):
+        super().__init__()
+        self.body = nn.Sequential(nn.Conv2d(channels, channels, 3, padding=1, bias=False), nn.BatchNorm2d(channels),
+                                  nn.ReLU(), nn.Conv2d(channels, channels, 3, padding=1, bias=False),
+                                  nn.BatchNorm2d(channels))
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        return torch.relu(h + self.body(h))
+
+
 class PolicyValueNet(nn.Module):
     r"""AlphaZero's network: one convolutional trunk, a policy head and a value head.
 
@@ -698,29 +712,46 @@ class PolicyValueNet(nn.Module):
     the opponent's). Output: policy logits ``(B, n_actions)`` over moves and a value
     :math:`v \in [-1, 1]`, ``(B,)``, the expected outcome for the player to move.
 
+    The plain trunk (``residual=False``) is a 3x3 convolution and ``blocks`` more, each
+    followed by a ReLU. The residual trunk (``residual=True``, AlphaZero's own; He et al.,
+    2016) is a 3x3 convolution with batch normalization, then ``blocks`` residual blocks,
+    each :math:`h \mapsto \mathrm{relu}(h + \mathrm{BN}(W_2 * \mathrm{relu}(\mathrm{BN}(W_1 * h))))`:
+    two convolutions per block, so ``blocks=2`` costs about what the plain ``blocks=4`` does.
+
     >>> net = PolicyValueNet(rows=6, cols=7, n_actions=7, channels=8, blocks=1)
     >>> logits, value = net(torch.zeros(3, 2, 6, 7))
     >>> logits.shape, value.shape
     (torch.Size([3, 7]), torch.Size([3]))
+    >>> deep = PolicyValueNet(rows=6, cols=7, n_actions=7, channels=8, blocks=2, residual=True)
+    >>> sum(isinstance(m, nn.Conv2d) for m in deep.trunk.modules())  # the first and two per block
+    5
     """
 
-    def __init__(self, rows: int, cols: int, n_actions: int, channels: int = 64, blocks: int = 3):
+    def __init__(self, rows: int, cols: int, n_actions: int, channels: int = 64, blocks: int = 3,
+                 residual: bool = False):
         super().__init__()
         rows, cols, n_actions, channels = (check_positive(name, value) for name, value in
                                            (("rows", rows), ("cols", cols), ("n_actions", n_actions),
                                             ("channels", channels)))
         blocks = check_non_negative("blocks", blocks)
+        residual = check_flag("residual", residual)
         if blocks > MAX_LAYERS:
             raise ConfigError(f"blocks must be at most {MAX_LAYERS}, got {blocks}")
         cells = rows * cols
-        check_network_memory((2 * 9 + 1) * channels + blocks * (9 * channels + 1) * channels
+        convs = blocks * (2 if residual else 1)
+        check_network_memory((2 * 9 + 1) * channels + convs * (9 * channels + 1) * channels
                              + 2 * ((channels + 1) * 2) + (2 * cells + 1) * (n_actions + 64) + 65,
                              "use fewer channels or blocks")
         self.rows, self.cols, self.n_actions, self.channels, self.blocks = rows, cols, n_actions, channels, blocks
-        layers: list[nn.Module] = [nn.Conv2d(2, channels, 3, padding=1), nn.ReLU()]
-        for _ in range(blocks):
-            layers += [nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU()]
-        self.trunk = nn.Sequential(*layers)
+        self.residual = residual
+        if residual:
+            self.trunk = nn.Sequential(nn.Conv2d(2, channels, 3, padding=1, bias=False), nn.BatchNorm2d(channels),
+                                       nn.ReLU(), *(ResidualBlock(channels) for _ in range(blocks)))
+        else:
+            layers: list[nn.Module] = [nn.Conv2d(2, channels, 3, padding=1), nn.ReLU()]
+            for _ in range(blocks):
+                layers += [nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU()]
+            self.trunk = nn.Sequential(*layers)
         # The heads start with a linear 1x1 bottleneck: a ReLU on so few channels can die for every input,
         # which freezes the head at a constant (it happened to a value head here).
         self.policy_head = nn.Sequential(nn.Conv2d(channels, 2, 1), nn.Flatten(), nn.Linear(2 * rows * cols, n_actions))
@@ -729,8 +760,11 @@ class PolicyValueNet(nn.Module):
 
     @property
     def kwargs(self) -> dict:
-        return {"rows": self.rows, "cols": self.cols, "n_actions": self.n_actions, "channels": self.channels,
-                "blocks": self.blocks}
+        kwargs = {"rows": self.rows, "cols": self.cols, "n_actions": self.n_actions, "channels": self.channels,
+                  "blocks": self.blocks}
+        if self.residual:  # only when on, so that the records of plain networks read as they always have
+            kwargs["residual"] = True
+        return kwargs
 
     def forward(self, planes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h = self.trunk(planes)

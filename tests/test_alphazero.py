@@ -131,11 +131,32 @@ def test_fewer_games_than_workers_still_trains():
 
 
 @pytest.mark.slow
-def test_same_network_for_any_worker_count():
-    config = dict(seed=3, iterations=2, games_per_iteration=40, games_per_chunk=16, train_steps=5, simulations=8)
+@pytest.mark.parametrize("residual", [False, True])
+def test_same_network_for_any_worker_count(residual):
+    """The residual trunk's batch-norm statistics travel with the weights to the workers too."""
+    config = dict(seed=3, iterations=2, games_per_iteration=40, games_per_chunk=16, train_steps=5, simulations=8,
+                  residual=residual)
     one = alphazero.train(alphazero.Config(**config, workers=1)).net.state_dict()
     two = alphazero.train(alphazero.Config(**config, workers=2)).net.state_dict()
     assert all(torch.equal(one[k], two[k]) for k in one)
+    assert any("running_mean" in k for k in one) == residual
+
+
+def test_a_residual_network_trains_its_batch_norm_and_searches_with_its_statistics():
+    config = alphazero.Config(seed=0, iterations=1, games_per_iteration=4, simulations=4, train_steps=3, workers=1,
+                              residual=True, blocks=1, channels=8)
+    net = alphazero.train(config).net
+    norm = net.trunk[1]
+    assert not net.training and int(norm.num_batches_tracked) == 3  # three training steps, and eval mode after
+    assert not torch.equal(norm.running_mean, torch.zeros_like(norm.running_mean))
+    game = TicTacToe()
+    start = game.initial_state()
+    planes = torch.as_tensor(np.stack([game.canonical(start), game.canonical(game.next_state(start, 4))]))
+    with torch.no_grad():  # eval mode: the running statistics, so a position's value does not depend on its batch
+        alone, together = net(planes[:1])[1], net(planes)[1][:1]
+        assert torch.allclose(alone, together, atol=1e-6)
+        net.train()  # the batch's own statistics: the other position changes it
+        assert not torch.allclose(net(planes[:1])[1], net(planes)[1][:1], atol=1e-3)
 
 
 def test_training_steps_run_on_train_threads_and_the_setting_is_restored(monkeypatch):

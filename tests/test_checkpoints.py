@@ -223,6 +223,7 @@ def test_hostile_sizes_in_a_record_are_one_checkpoint_error(tmp_path, kwargs, me
     ({"rows": 3, "cols": 3, "n_actions": 9, "channels": 8, "blocks": 10**6}, "blocks must be at most 100"),
     ({"rows": 0, "cols": 3, "n_actions": 9, "channels": 8, "blocks": 1}, "rows must be a positive"),
     ({"rows": 3, "cols": 3, "n_actions": 9.5, "channels": 8, "blocks": 1}, "n_actions must be a positive"),
+    ({"rows": 3, "cols": 3, "n_actions": 9, "channels": 8, "blocks": 1, "residual": "yes"}, "residual must be True"),
 ])
 def test_a_policy_value_net_checks_its_sizes(tmp_path, kwargs, message):
     from rlcourse.nets import PolicyValueNet
@@ -233,6 +234,24 @@ def test_a_policy_value_net_checks_its_sizes(tmp_path, kwargs, message):
                                                         env_id="tictactoe"))
     with pytest.raises(CheckpointError, match=message):
         checkpoints.load_policy(path)
+
+
+@pytest.mark.parametrize("residual", [False, True])
+def test_a_policy_value_net_round_trips_with_its_trunk_and_batch_norm_statistics(tmp_path, residual):
+    from rlcourse.nets import PolicyValueNet
+
+    torch.manual_seed(0)
+    net = PolicyValueNet(rows=3, cols=3, n_actions=9, channels=4, blocks=2, residual=residual)
+    net.train()
+    net(torch.rand(8, 2, 3, 3))  # moves the running statistics off their start
+    net.eval()
+    path = checkpoints.save(tmp_path / "az.safetensors", net, algo="alphazero", env_id="tictactoe")
+    loaded, record = checkpoints.load_policy(path)
+    assert ("residual" in record["policy_kwargs"]) == residual  # a plain network's record reads as before
+    assert loaded.kwargs == net.kwargs
+    planes = torch.rand(5, 2, 3, 3)
+    with torch.no_grad():
+        assert all(torch.equal(a, b) for a, b in zip(loaded(planes), net(planes)))
 
 
 def test_tensors_of_the_right_names_but_another_dtype_are_refused(tmp_path):
