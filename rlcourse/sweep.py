@@ -81,13 +81,18 @@ from rlcourse.learner import field_types, learner
 from rlcourse.validation import check_positive, check_seed
 
 __all__ = ["parse_seeds", "parse_setting", "parse_variant", "make_config", "run_name", "sweep",
-           "sweep_in_memory", "SweepResult", "read_curve", "Job", "Plan", "plan", "resume", "run"]
+           "sweep_in_memory", "SweepResult", "load_sweep", "read_curve", "Job", "Plan", "plan", "resume", "run"]
 
 RECORD = "record.json"
 """The file that marks a run as finished (written last, atomically)."""
 CURVES = ("learning_curve.csv", "evaluations.csv")
 """A run's curves, the files that :func:`sweep_in_memory` keeps."""
 
+
+SAVED = "rlcourse-sweep"
+"""The ``format`` of a file written by :meth:`SweepResult.save`."""
+MAX_SAVED_BYTES = 64 * 2**20
+"""The largest sweep file :func:`load_sweep` reads (a sweep of a thousand runs' evaluations is a few MB)."""
 
 MAX_SEEDS = 10_000
 """The most seeds a sweep takes (``--seeds``): a run each; more is a typo for a range."""
@@ -435,6 +440,26 @@ class SweepResult:
         except ConfigError:
             return missing
 
+    def save(self, path, curves: tuple[str, ...] = ("evaluations.csv",)) -> pathlib.Path:
+        """Write the records and each finished run's ``curves`` (of :data:`CURVES`) into one JSON file at
+        ``path``, atomically: what :func:`load_sweep` reads back, enough for :meth:`markdown`, :meth:`table` and
+        :meth:`figure` (the trained networks are not kept). A chapter loads a sweep saved so, rather than
+        spend minutes running it. Returns the path."""
+        unknown = [name for name in curves if name not in CURVES]
+        if unknown:
+            raise ConfigError(f"a run's curves are {' and '.join(CURVES)}, got {unknown[0]!r}")
+        kept = {r["folder"]: {name: {k: v.tolist() for k, v in self.curve(r, name).items()} for name in curves
+                              if name in self._files(r)} for r in self.records}
+        data = {"format": SAVED, "version": _version(), "records": self.records, "varied": self.varied,
+                "defaults": self.defaults, "curves": kept}
+        return write_atomic(pathlib.Path(path), json.dumps(data, allow_nan=True, separators=(",", ":")) + "\n")
+
+    def _files(self, run: dict) -> list[str]:
+        """The curves that ``run`` wrote."""
+        if self.curves is None:
+            return [name for name in CURVES if (self.out / run["folder"] / name).is_file()]
+        return list(self.curves.get(run["folder"], {}))
+
     def write(self) -> None:
         """Write ``runs.csv``, ``summary.csv``, ``summary.md`` and ``learning_curves.png`` into the sweep's folder."""
         if self.out is None:
@@ -450,6 +475,57 @@ class SweepResult:
         write_csv(self.out / "summary.csv", self.table(), ["setting"])
         write_atomic(self.out / "summary.md", self.markdown())
         write_figure(self.out / "learning_curves.png", self.figure(), dpi=120)
+
+
+def load_sweep(path) -> SweepResult:
+    """The sweep saved at ``path`` by :meth:`SweepResult.save`, its curves in memory (``out`` is None).
+
+    The file is JSON, read as data and checked for the shape that ``save`` writes: a file that is not one
+    raises :class:`~rlcourse.errors.ConfigError`, one line naming the problem. Nothing in it is run.
+
+    >>> import tempfile, pathlib
+    >>> small = sweep_in_memory("reinforce", "CartPole-v1", seeds=[0],
+    ...                         settings={"max_episodes": [3]}, progress=False)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     again = load_sweep(small.save(pathlib.Path(tmp) / "small.json"))
+    >>> again.markdown() == small.markdown()
+    True
+    """
+    import numpy as np
+
+    path = pathlib.Path(path)
+    where = shown(str(path))
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_SAVED_BYTES + 1)
+    except OSError as err:
+        raise ConfigError(f"cannot read the sweep file {where}: {err.strerror or err}") from None
+    if len(raw) > MAX_SAVED_BYTES:
+        raise ConfigError(f"{where} is larger than a saved sweep can be ({MAX_SAVED_BYTES // 2**20} MB)")
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        raise ConfigError(f"{where} is not a saved sweep: it is not JSON") from None
+    if not isinstance(data, dict) or data.get("format") != SAVED:
+        raise ConfigError(f"{where} is not a saved sweep (SweepResult.save writes one)")
+    records, varied, defaults, curves = (data.get(k) for k in ("records", "varied", "defaults", "curves"))
+    shapes = [isinstance(records, list) and all(isinstance(r, dict) and isinstance(r.get("folder"), str) and
+                                                isinstance(r.get("name"), str) and isinstance(r.get("setting"), dict)
+                                                and isinstance(r.get("status"), str) for r in records),
+              isinstance(varied, list), isinstance(defaults, dict),
+              isinstance(curves, dict) and all(isinstance(c, dict) and set(c) <= set(CURVES) and
+                                               all(isinstance(columns, dict) for columns in c.values())
+                                               for c in curves.values())]
+    if not all(shapes):
+        raise ConfigError(f"{where} is a damaged saved sweep: its records or curves are not what save writes")
+    try:
+        arrays = {folder: {name: {k: np.asarray(v, dtype=float) for k, v in columns.items()}
+                           for name, columns in kept.items()} for folder, kept in curves.items()}
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where} is a damaged saved sweep: a curve holds something other than numbers") from None
+    if any(a.ndim != 1 for kept in arrays.values() for columns in kept.values() for a in columns.values()):
+        raise ConfigError(f"{where} is a damaged saved sweep: a curve's column is not a list of numbers")
+    return SweepResult(None, records, varied, defaults, arrays)
 
 
 def read_curve(folder, name: str = "learning_curve.csv") -> dict:

@@ -15,7 +15,8 @@ from rlcourse import sweep as sweep_module
 from rlcourse.cli import main
 from rlcourse.errors import ConfigError, TrainingInterrupted
 from rlcourse.reinforce import Config as ReinforceConfig
-from rlcourse.sweep import parse_seeds, parse_setting, parse_variant, read_curve, run_name, sweep, sweep_in_memory
+from rlcourse.sweep import (load_sweep, parse_seeds, parse_setting, parse_variant, read_curve, run_name, sweep,
+                            sweep_in_memory)
 
 TINY = {"max_episodes": [3]}  # three episodes a run: the machinery, not the learning
 
@@ -310,6 +311,57 @@ def test_a_sweep_in_memory_is_the_sweep_on_disk_without_the_folder(tmp_path, pri
     assert "lr=-1, seed 0: ConfigError" in memory.markdown()
     with pytest.raises(ConfigError, match="ran in memory and has no folder"):
         memory.write()
+
+
+def test_a_saved_sweep_reads_back_with_its_table_figure_and_evaluations(tmp_path):
+    settings = {"lr": [0.01, -1.0], **TINY}  # a setting whose runs fail: they have no curves to keep
+    disk = sweep("reinforce", "CartPole-v1", [0, 1], settings, tmp_path / "disk", progress=False)
+    again = load_sweep(disk.save(tmp_path / "saved.json"))
+    assert again.out is None and again.records == disk.records and again.markdown() == disk.markdown()
+    for run in disk.runs(lr=0.01):
+        assert {k: list(v) for k, v in again.curve(run, "evaluations.csv").items()} == {
+            k: list(v) for k, v in disk.curve(run, "evaluations.csv").items()}
+        with pytest.raises(ConfigError, match="wrote no learning_curve.csv"):  # not kept by default
+            again.curve(run)
+    with pytest.raises(ConfigError, match="wrote no evaluations.csv"):
+        again.curve(disk.runs(lr=-1.0)[0], "evaluations.csv")
+    assert [line.get_label() for line in again.figure().axes[0].get_lines()[:1]] == ["lr=0.01"]
+    both = load_sweep(disk.save(tmp_path / "both.json", curves=("learning_curve.csv", "evaluations.csv")))
+    assert len(both.curve(disk.runs(lr=0.01)[0])["return"]) == 3
+    with pytest.raises(ConfigError, match="a run's curves are .*, got 'x.csv'"):
+        disk.save(tmp_path / "x.json", curves=("x.csv",))
+    assert not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.parametrize("text, message", [
+    (None, "cannot read the sweep file"),
+    ("{not json", "is not a saved sweep: it is not JSON"),
+    ('{"format": "something else"}', "is not a saved sweep .SweepResult.save writes one."),
+    ('{"format": "rlcourse-sweep", "records": [1], "varied": [], "defaults": {}, "curves": {}}', "damaged"),
+    ('{"format": "rlcourse-sweep", "records": [], "varied": [], "defaults": {}, '
+     '"curves": {"a": {"evaluations.csv": {"mean": ["x"]}}}}', "something other than numbers"),
+    ('{"format": "rlcourse-sweep", "records": [], "varied": [], "defaults": {}, '
+     '"curves": {"a": {"evaluations.csv": {"mean": [[1, 2]]}}}}', "not a list of numbers"),
+    ('{"format": "rlcourse-sweep", "records": [], "varied": [], "defaults": {}, '
+     '"curves": {"a": {"model.py": {}}}}', "damaged"),
+    ("[" * 100_000, "not JSON"),
+], ids=["missing", "not-json", "another-format", "bad-record", "text-in-curve", "nested-curve", "unknown-file",
+        "deep-nesting"])
+def test_a_file_that_is_not_a_saved_sweep_is_refused_in_one_line(tmp_path, text, message):
+    path = tmp_path / "sweep.json"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(ConfigError, match=message) as raised:
+        load_sweep(path)
+    assert "\n" not in str(raised.value)
+
+
+def test_a_saved_sweep_larger_than_the_cap_is_refused_before_it_is_parsed(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep_module, "MAX_SAVED_BYTES", 10)
+    path = tmp_path / "big.json"
+    path.write_text('{"format": "rlcourse-sweep", "records": []}')
+    with pytest.raises(ConfigError, match="larger than a saved sweep can be"):
+        load_sweep(path)
 
 
 def test_the_figure_of_a_sweep_draws_the_settings_asked_for(private_tmp):
