@@ -49,7 +49,7 @@ import torch
 from rlcourse.envs import discrete_actions, flat_observations, make_vec_env
 from rlcourse.errors import ConfigError
 from rlcourse.exploration import epsilon_greedy_action, linear_schedule
-from rlcourse.evaluation import STATISTICS, EvaluationSchedule
+from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.learner import LearnerConfig, LearnerResult
 from rlcourse.nets import QNetwork
 from rlcourse.replay import ReplayBuffer, VectorRecorder
@@ -128,7 +128,6 @@ class Config(LearnerConfig):
     algo: ClassVar[str] = "dqn"
     continuous_alternative: ClassVar[str | None] = "ppo"
     counts_from_zero: ClassVar[tuple[str, ...]] = ("seed", "learning_starts", "eps_decay_steps")
-    choices: ClassVar[dict[str, tuple]] = {"solved_on": STATISTICS}
 
     env_id: str = "CartPole-v1"
     """The Gymnasium id (flat Box observations, Discrete actions)."""
@@ -142,14 +141,6 @@ class Config(LearnerConfig):
     """Budget in env steps (all envs together), rounded up to whole steps of the ``num_envs`` envs."""
     eval_every: int = 2048
     """Evaluate the greedy policy every this many env steps."""
-    stop_when_solved: bool = True
-    """Stop as soon as the run is solved (by ``solved_on`` and ``solved_after``)."""
-    solved_on: str = "mean"
-    """What of an evaluation's returns must reach the env's threshold for the run to count as solved
-    (:func:`rlcourse.evaluation.solved_by`): ``"mean"``, their mean (the protocol's rule), or ``"min"``, every
-    episode."""
-    solved_after: int = 1
-    """Evaluations in a row that must pass to count as solved."""
     num_envs: int = 4
     """Envs stepped side by side."""
     buffer_size: int = 50_000
@@ -191,11 +182,6 @@ class Config(LearnerConfig):
         if self.batch_size > self.buffer_size:
             raise ConfigError(f"batch_size {self.batch_size} is larger than the replay buffer "
                               f"(buffer_size {self.buffer_size}); lower it or enlarge the buffer")
-
-    @property
-    def solved_rule(self) -> tuple[str, int]:
-        """DQN's rule, ``solved_on`` of ``solved_after`` evaluations in a row."""
-        return self.solved_on, self.solved_after
 
 
 @dataclass

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlcourse.envs import check_env_id, make_vec_env
-from rlcourse.validation import check_choice, check_positive
+from rlcourse.validation import STATISTICS, check_choice, check_positive
 
 __all__ = ["SOLVED_AT", "EVAL_SEED_OFFSET", "STATISTICS", "solved_threshold", "solved_by", "EvalResult",
            "Evaluator", "evaluate", "record_evaluation", "EvaluationSchedule"]
@@ -50,9 +50,6 @@ def solved_threshold(env_id: str) -> float | None:
     return check_env_id(env_id).reward_threshold
 
 
-STATISTICS = ("mean", "min")
-"""The statistics of an evaluation's returns that a stopping rule may compare with the threshold, the mean
-(the protocol) or the minimum (every episode must reach the threshold)."""
 
 
 def solved_by(evaluations: Sequence[Mapping[str, float]], threshold: float | None, consecutive: int = 1,

@@ -37,8 +37,8 @@ from typing import TYPE_CHECKING, ClassVar
 
 from rlcourse.envs import check_env_spaces
 from rlcourse.errors import ConfigError
-from rlcourse.validation import (check_choice, check_counts_and_flags, check_hidden, check_learning_rate,
-                                 check_max_grad_norm, check_unit_interval, field_types)
+from rlcourse.validation import (STATISTICS, check_choice, check_counts_and_flags, check_hidden,
+                                 check_learning_rate, check_max_grad_norm, check_unit_interval, field_types)
 
 if TYPE_CHECKING:
     import torch
@@ -67,8 +67,8 @@ class LearnerConfig:
     """The learner to name, for continuous actions, when a ``discrete_only`` learner refuses them."""
     counts_from_zero: ClassVar[tuple[str, ...]] = ("seed",)
     """The whole-number fields that may be 0; every other ``int`` field must be positive."""
-    choices: ClassVar[dict[str, tuple]] = {}
-    """The fields that take one of a few values (field -> the values)."""
+    choices: ClassVar[dict[str, tuple]] = {"solved_on": STATISTICS}
+    """The fields that take one of a few values (field -> the values; a learner that adds its own keeps these)."""
 
     env_id: str = "CartPole-v1"
     """The Gymnasium id (flat Box observations)."""
@@ -90,7 +90,13 @@ class LearnerConfig:
     eval_episodes: int = 20
     """Episodes per evaluation."""
     stop_when_solved: bool = True
-    """Stop as soon as the run is solved."""
+    """Stop as soon as the run is solved (by ``solved_on`` and ``solved_after``)."""
+    solved_on: str = "mean"
+    """What of an evaluation's returns must reach the env's threshold for the run to count as solved
+    (:func:`rlcourse.evaluation.solved_by`): ``"mean"``, their mean (the protocol's rule), or ``"min"``, every
+    episode."""
+    solved_after: int = 1
+    """Evaluations in a row that must pass to count as solved."""
 
     @classmethod
     def for_env(cls, env_id: str, **overrides) -> LearnerConfig:
@@ -117,9 +123,9 @@ class LearnerConfig:
     @property
     def solved_rule(self) -> tuple[str, int]:
         """``(statistic, consecutive)``: the rule by which a run counts as solved
-        (:func:`rlcourse.evaluation.solved_by`); the protocol's, one evaluation's mean, unless a learner has
-        its own."""
-        return "mean", 1
+        (:func:`rlcourse.evaluation.solved_by`), ``solved_on`` of ``solved_after`` evaluations in a row (by
+        default the protocol's, one evaluation's mean)."""
+        return self.solved_on, self.solved_after
 
 
 @dataclass

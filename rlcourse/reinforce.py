@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 from rlcourse.envs import discrete_actions, flat_observations, make_env
-from rlcourse.evaluation import STATISTICS, EvaluationSchedule
+from rlcourse.evaluation import EvaluationSchedule
 from rlcourse.learner import LearnerConfig, LearnerResult
 from rlcourse.losses import reinforce_loss
 from rlcourse.nets import CategoricalPolicy
@@ -57,7 +57,6 @@ class Config(LearnerConfig):
 
     algo: ClassVar[str] = "reinforce"
     by_episode: ClassVar[bool] = True
-    choices: ClassVar[dict[str, tuple]] = {"solved_on": STATISTICS}
 
     env_id: str = "CartPole-v1"
     """Gymnasium id; needs flat Box observations and Discrete actions."""
@@ -85,16 +84,9 @@ class Config(LearnerConfig):
     """What of an evaluation's returns must reach the env's threshold for the run to count as solved
     (:func:`rlcourse.evaluation.solved_by`): ``"min"``, every episode (the default), or ``"mean"``, their
     mean (the protocol's rule, which a policy that sometimes falls early passes on a lucky draw too often)."""
-    solved_after: int = 1
-    """Evaluations in a row that must pass to count as solved."""
 
     def check(self):
         self.ent_coef = check_coefficient("ent_coef", self.ent_coef)
-
-    @property
-    def solved_rule(self) -> tuple[str, int]:
-        """REINFORCE's own rule, ``solved_on`` of ``solved_after`` evaluations in a row."""
-        return self.solved_on, self.solved_after
 
 
 @dataclass

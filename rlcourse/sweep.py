@@ -25,11 +25,11 @@ and one value each), and every variant is run on every seed (and, if
 ``settings`` varies too, at every point of its grid); a variant with no change,
 ``{}``, is the baseline.
 
-*To solve* is the learner's own rule, the one its run stops on and calls
-``solved`` (:func:`rlcourse.evaluation.solved_by`): the protocol's (the first
-evaluation whose mean return reaches the env's threshold) for A2C, PPO and DQN,
-and REINFORCE's ``solved_on`` and ``solved_after`` (by default: every episode of
-an evaluation at the threshold). The solving evaluation's env steps and its wall
+*To solve* is the run's own rule, the one it stops on and calls ``solved``
+(:func:`rlcourse.evaluation.solved_by`): its config's ``solved_on`` of
+``solved_after`` evaluations in a row, by default the protocol's (the first
+evaluation whose mean return reaches the env's threshold), and for REINFORCE
+every episode of an evaluation at the threshold. The solving evaluation's env steps and its wall
 time since the start of the run (evaluations included) are the run's steps and
 seconds to solve. A run that raises an error is a *failed* run: it is recorded
 with its error, counts as not solved, and shows in the table.

@@ -29,7 +29,7 @@ import numpy as np
 
 from rlcourse.errors import ConfigError, shown
 
-__all__ = ["MAX_WHOLE", "MAX_LAYERS", "is_number", "check_positive", "check_seed", "check_memory", "available_memory",
+__all__ = ["MAX_WHOLE", "MAX_LAYERS", "STATISTICS", "is_number", "check_positive", "check_seed", "check_memory", "available_memory",
            "check_non_negative", "check_unit_interval", "check_step_size",
            "check_learning_rate", "check_positive_finite", "check_finite", "check_coefficient", "check_max_grad_norm",
            "check_hidden", "check_flag", "check_choice", "field_types", "check_counts_and_flags"]
@@ -255,6 +255,12 @@ def check_flag(name: str, value) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise ConfigError(f"{name} must be True or False, got {value!r}")
     return bool(value)
+
+
+STATISTICS = ("mean", "min")
+"""The statistics of an evaluation's returns that a stopping rule may compare with the threshold, the mean
+(the protocol) or the minimum (every episode must reach the threshold): the values of a config's ``solved_on``
+and of :func:`rlcourse.evaluation.solved_by`'s ``statistic``."""
 
 
 def check_choice(name: str, value, choices: Sequence):
