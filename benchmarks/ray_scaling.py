@@ -4,10 +4,10 @@
     python benchmarks/ray_scaling.py --tiny        # a check that it all runs (a minute; writes nothing)
 
 1. Self-play games/s of the Connect Four preset (its network, simulations and chunk size), for the local
-   backend with 1 and 2 workers and the Ray backend with 1 and 2 actors on a local Ray instance (2 CPUs), the
-   four measured in turn, ``--repeats`` times, in a rotating order; the median of each. Ray's overhead is the
-   ratio local / Ray at the same worker count. Every backend plays the same chunks from the same seeds, and
-   the script checks that they all return the same examples.
+   backend with 1 and 2 workers (processes) and the Ray backend with 1 and 2 workers (Ray tasks at a time) on a
+   local Ray instance (2 CPUs), the four measured in turn, ``--repeats`` times, in a rotating order; the median
+   of each. Ray's overhead is the ratio local / Ray at the same worker count. Every backend plays the same
+   chunks from the same seeds, and the script checks that they all return the same examples.
 2. The same on a simulated two-node cluster on this machine (``ray.cluster_utils.Cluster``, one CPU a node),
    side by side with the local backend again, with the nodes that played.
 3. The learner's time per iteration (``train_steps`` Adam steps of ``batch_size`` on the preset network), and
@@ -55,9 +55,9 @@ def time_backends(makers: dict, config: alphazero.Config, net, repeats: int) -> 
     """Median games/s of each backend over ``repeats`` rounds, the backends in a rotating order; checks that all
     return the same examples.
 
-    ``makers`` maps a name to a function that makes the backend. A local backend is kept between rounds; a Ray
-    backend is made for each measurement and closed after it, so that only one holds actors (and CPUs) at a
-    time. Each measurement follows a warm-up chunk, so that starting processes and actors is not timed.
+    ``makers`` maps a name to a function that makes the backend. A local backend is kept between rounds (its
+    processes hold CPUs); a Ray backend is made for each measurement and closed after it. Each measurement
+    follows a warm-up chunk, so that starting processes and Ray's workers is not timed.
     """
     play = alphazero.self_play_settings(config)
     rng = np.random.default_rng(0)
@@ -156,7 +156,7 @@ def main() -> None:
 
     init_ray(num_cpus=2)
     local = {"local, 1 worker": lambda: LocalBackend(1), "local, 2 workers": lambda: LocalBackend(2)}
-    rates = time_backends({**local, "ray, 1 actor": lambda: RayBackend(1), "ray, 2 actors": lambda: RayBackend(2)},
+    rates = time_backends({**local, "ray, 1 worker": lambda: RayBackend(1), "ray, 2 workers": lambda: RayBackend(2)},
                           config, net, args.repeats)
 
     import ray
@@ -179,8 +179,8 @@ def main() -> None:
         cluster.add_node(num_cpus=1, node_ip_address="127.0.0.1")
         ray.init(address=cluster.address, _node_ip_address="127.0.0.1", logging_level="warning",
                  log_to_driver=False)
-        cluster_rates = time_backends({**local, "cluster, 1 actor": on_cluster(1),
-                                       "cluster, 2 actors": on_cluster(2)}, config, net, args.repeats)
+        cluster_rates = time_backends({**local, "cluster, 1 worker": on_cluster(1),
+                                       "cluster, 2 workers": on_cluster(2)}, config, net, args.repeats)
     finally:
         ray.shutdown()
         cluster.shutdown()
@@ -189,7 +189,7 @@ def main() -> None:
     steps = 5 if args.tiny else config.train_steps
     learn_s = learner_seconds(config, alphazero.make_net(game, config), steps)
     per_game = 1 / rates["local, 1 worker"]
-    overhead = rates["local, 2 workers"] / rates["ray, 2 actors"]  # above 1: Ray is slower
+    overhead = rates["local, 2 workers"] / rates["ray, 2 workers"]  # above 1: Ray is slower
     games = (alphazero.PRESETS.get(config.game, {}).get("games_per_iteration", config.games_per_iteration)
              if not args.tiny else config.games_per_iteration)
 
@@ -198,16 +198,16 @@ def main() -> None:
     rows += [[name, f"{cluster_rates[name]:.2f}"] for name in cluster_rates if name.startswith("cluster")]
     table = markdown_table(["backend", "self-play games/s (median)"], rows)
     ratios = markdown_table(["ratio", "value"], [
-        ["local / ray, 1 worker", f"{rates['local, 1 worker'] / rates['ray, 1 actor']:.2f}"],
+        ["local / ray, 1 worker", f"{rates['local, 1 worker'] / rates['ray, 1 worker']:.2f}"],
         ["local / ray, 2 workers (Ray's overhead)", f"{overhead:.2f}"],
         ["2 workers / 1 worker, local", f"{rates['local, 2 workers'] / rates['local, 1 worker']:.2f}"],
-        ["2 workers / 1 worker, ray", f"{rates['ray, 2 actors'] / rates['ray, 1 actor']:.2f}"],
-        ["local, 2 workers / cluster, 2 actors (same run)",
-         f"{cluster_rates['local, 2 workers'] / cluster_rates['cluster, 2 actors']:.2f}"],
+        ["2 workers / 1 worker, ray", f"{rates['ray, 2 workers'] / rates['ray, 1 worker']:.2f}"],
+        ["local, 2 workers / cluster, 2 workers (same run)",
+         f"{cluster_rates['local, 2 workers'] / cluster_rates['cluster, 2 workers']:.2f}"],
         ["nodes that played on the cluster", str(nodes)]])
-    # One iteration with W workers: the games spread evenly over W Ray actors at the per-game cost measured with
-    # one actor, then the learner's steps, which do not spread (Amdahl's law, rlcourse.backends.ScalingProjection).
-    per_game_ray = 1 / rates["ray, 1 actor"]
+    # One iteration with W workers: the games spread evenly over W Ray workers at the per-game cost measured with
+    # one, then the learner's steps, which do not spread (Amdahl's law, rlcourse.backends.ScalingProjection).
+    per_game_ray = 1 / rates["ray, 1 worker"]
     scaling = ScalingProjection(games, per_game_ray, learn_s)
     projection = [[w, f"{scaling.self_play_seconds(w):.1f}", f"{learn_s:.1f}", f"{scaling.iteration_seconds(w):.1f}",
                    f"{scaling.speed_up(w):.1f}"] for w in (1, 8, 32, 128)]
@@ -221,9 +221,9 @@ def main() -> None:
             f"Self-play of {config.game} ({config.games_per_iteration} games in chunks of {config.games_per_chunk}, "
             f"{config.simulations} simulations a move, {config.channels} channels, {config.blocks} blocks), each "
             f"backend measured {args.repeats} time(s) in a rotating order, every backend playing the same games:\n\n{table}\n\n{ratios}\n\n"
-            f"Per-game cost on one core {per_game:.3f} s locally, {per_game_ray:.3f} s on one Ray actor; the "
+            f"Per-game cost on one core {per_game:.3f} s locally, {per_game_ray:.3f} s on one Ray worker; the "
             f"learner's {steps} steps take {learn_s:.2f} s. Projected time of one iteration of {games} games "
-            f"(self-play spread evenly over the workers at the per-game cost of one Ray actor, with no other "
+            f"(self-play spread evenly over the workers at the per-game cost of one Ray worker, with no other "
             f"overhead, then the learner, which does not spread):\n\n{project}\n\n"
             f"The learner takes as long as the self-play from about {break_even:.1f} workers on; no number of "
             f"workers makes an iteration shorter than the learner's {learn_s:.1f} s, or the speed-up reach "

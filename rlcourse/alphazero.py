@@ -130,8 +130,8 @@ class Config:
     """Self-play games played as one batch from one seed, the unit of work of a worker (so that the result does
     not depend on how many workers there are)."""
     workers: int = 2
-    """Workers playing self-play games side by side, as processes or, with the Ray backend, as Ray actors
-    (:mod:`rlcourse.backends`; a script that uses more than one process needs the usual
+    """Workers playing self-play games side by side, as processes or, with the Ray backend, as Ray tasks of one
+    CPU each (:mod:`rlcourse.backends`; a script that uses more than one process needs the usual
     ``if __name__ == "__main__":`` guard, since the processes are started with ``spawn``)."""
 
     def __post_init__(self):

@@ -9,23 +9,25 @@ backend and for any number of workers.
 
 * :class:`LocalBackend` (``--backend local``, the default): chunks run in the
   calling process (one worker) or in a pool of ``spawn`` processes.
-* :class:`RayBackend` (``--backend ray``): chunks run on Ray actors, each holding
-  a copy of the network. Each iteration puts the new weights in Ray's object
-  store once (``ray.put``); an actor fetches them when its first chunk of the
-  iteration arrives, not once per game. An actor that dies is replaced and its
-  chunk played again from the same seed, so the iteration ends with the same
-  games as without the fault; a chunk is given at most :data:`MAX_RESTARTS`
-  replacements, and an actor that cannot start (a node without rlcourse, say) ends
-  the run at once, with a :class:`~rlcourse.errors.BackendError` naming the cause.
+* :class:`RayBackend` (``--backend ray``): chunks run as Ray tasks of one CPU
+  each, at most ``workers`` at a time. Each iteration puts the new weights in
+  Ray's object store once (``ray.put``), and every chunk's task reads them from
+  there, not from the caller.
 
 :func:`map_unordered` is the one way the package spreads independent jobs over
 workers (a process pool, or Ray tasks) and gets each result back as it comes:
-the local backend's self-play chunks and a sweep's runs go through it. On
+self-play's chunks on both backends and a sweep's runs go through it. On
 Ctrl-C (or SIGTERM, which the command line turns into Ctrl-C) it cancels the
 jobs that have not started, stops the running ones, and still hands back the
-results that had finished.
+results that had finished. On Ray, a job whose worker died (its process
+killed, out of memory, its node lost) is submitted again with the same
+arguments (a chunk's seed among them), so a chunk's games are those of a run
+without the fault; a job
+is submitted again at most :data:`MAX_RESTARTS` times, then it ends with a
+:class:`~rlcourse.errors.BackendError` naming the cause. Ray's own retries are
+off: it would retry a task killed for lack of memory without end.
 
-Ray is imported only when a :class:`RayBackend` is made: the course never needs it.
+Ray is imported only when a :class:`RayBackend` is made or jobs go to Ray: the course never needs it.
 
 >>> from rlcourse import alphazero
 >>> from rlcourse.games import make_game
@@ -45,6 +47,7 @@ from __future__ import annotations
 
 import abc
 import collections
+import contextlib
 import dataclasses
 import ipaddress
 import os
@@ -58,14 +61,14 @@ from rlcourse.validation import check_positive
 from rlcourse.games import make_game
 
 __all__ = ["BACKENDS", "MAX_RESTARTS", "MAX_PROCESSES", "Backend", "LocalBackend", "RayBackend",
-           "SelfPlayWorker", "check_backend", "check_address", "is_loopback", "make_backend", "map_unordered",
+           "check_backend", "check_address", "is_loopback", "make_backend", "map_unordered",
            "process_pool", "local_processes", "init_ray", "remote_error", "ScalingProjection"]
 
 #: The names of ``--backend``.
 BACKENDS = ("local", "ray")
 
-#: How many times a Ray self-play chunk is given to a new actor after the one playing it died, before the run
-#: ends with a :class:`~rlcourse.errors.BackendError` (a chunk that always runs out of memory, say).
+#: How many times a job on Ray (a self-play chunk, a sweep's run) is submitted again after its worker died, before
+#: it ends with a :class:`~rlcourse.errors.BackendError` (a chunk that always runs out of memory, say).
 MAX_RESTARTS = 3
 
 
@@ -101,7 +104,8 @@ def _outcome(future) -> tuple:
         return None, err
 
 
-def map_unordered(fn, jobs, workers: int = 1, backend: str = "local", address: str | None = None, pool=None):
+def map_unordered(fn, jobs, workers: int | None = 1, backend: str = "local", address: str | None = None, pool=None,
+                  on_retry=None):
     """Call ``fn(*job)`` for every job of ``jobs`` and yield ``(index, result, error)`` as each one ends, in
     whatever order they end: ``index`` is the job's place in ``jobs``, ``error`` the exception it raised (or
     None, and then ``result`` is its return value).
@@ -110,8 +114,13 @@ def map_unordered(fn, jobs, workers: int = 1, backend: str = "local", address: s
     ``RLCOURSE_MAX_PROCESSES=1``, no ``pool``: :func:`local_processes`);
     in ``pool`` (a :func:`process_pool`, which the caller keeps and closes) or a new pool of ``workers``
     ``spawn`` processes (``fn`` must then be a module-level function); or as Ray tasks of one CPU each
-    (``backend="ray"``, on the cluster at ``address`` or on a new Ray instance on this machine). A job whose
-    process or node dies yields the pool's or Ray's error.
+    (``backend="ray"``, on the cluster at ``address`` or on a new Ray instance on this machine), at most
+    ``workers`` submitted at a time (None: all at once, and Ray queues them for free CPUs). A job whose
+    process dies in a pool yields the pool's error. On Ray, a job whose worker died (``WorkerCrashedError``,
+    ``OutOfMemoryError``, ``NodeDiedError``, ...) is submitted again, at most :data:`MAX_RESTARTS` times,
+    ``on_retry(index, error)`` being called before each; then it yields a
+    :class:`~rlcourse.errors.BackendError` naming the cause. An exception raised by ``fn`` itself (Ray's
+    ``RayTaskError``) would be raised again, and is yielded at once.
 
     If the caller stops early (a ``break``, an error) or is interrupted (Ctrl-C), the jobs that have not started
     are cancelled and the running ones are stopped; on Ctrl-C the results that had finished are yielded
@@ -123,7 +132,8 @@ def map_unordered(fn, jobs, workers: int = 1, backend: str = "local", address: s
     jobs = [tuple(job) for job in jobs]
     check_backend(backend, address)
     if backend == "ray":
-        yield from _map_on_ray(fn, jobs, address)
+        in_flight = len(jobs) if workers is None else check_positive("workers", workers)
+        yield from _map_on_ray(fn, jobs, in_flight, address, on_retry)
         return
     workers = local_processes(workers)  # at most RLCOURSE_MAX_PROCESSES, where that is set
     if pool is None and workers == 1:
@@ -160,14 +170,36 @@ def map_unordered(fn, jobs, workers: int = 1, backend: str = "local", address: s
             pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _map_on_ray(fn, jobs: list[tuple], address: str | None):
-    """:func:`map_unordered` on Ray tasks."""
+def _lost_worker(ray) -> tuple:
+    """Ray's errors for a task whose worker is gone, not for its code: the job may succeed if submitted again.
+    (``ObjectLostError``: its result was lost with its node before it was fetched.)"""
+    e = ray.exceptions
+    return (e.WorkerCrashedError, e.OutOfMemoryError, e.NodeDiedError, e.LocalRayletDiedError, e.ObjectLostError)
+
+
+def _lost_message(fn, index: int, err: BaseException) -> str:
+    """One line on a job that lost its Ray worker once more than :data:`MAX_RESTARTS` allows."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    cause = f"{type(err).__name__}: {lines[0][:200]}" if lines else type(err).__name__
+    return (f"{getattr(fn, '__name__', 'a job')} (job {index}) lost its Ray worker {MAX_RESTARTS + 1} times (the "
+            f"last time: {cause}); stopped after {MAX_RESTARTS} retries: check the nodes' memory and logs")
+
+
+def _map_on_ray(fn, jobs: list[tuple], in_flight: int, address: str | None, on_retry=None):
+    """:func:`map_unordered` on Ray tasks, at most ``in_flight`` of them submitted and not yet back."""
     ray = _import_ray(local=is_loopback(address))
     started = init_ray(address)
-    pending: dict = {}
+    lost = _lost_worker(ray)
+    pending: dict = {}  # object reference -> job index
     try:
-        task = ray.remote(num_cpus=1)(fn)
-        pending = {task.remote(*job): index for index, job in enumerate(jobs)}
+        task = ray.remote(num_cpus=1, max_retries=0)(fn)  # the retries are ours, and bounded
+        todo = collections.deque(range(len(jobs)))
+        retries = [0] * len(jobs)
+
+        def submit() -> None:
+            while todo and len(pending) < in_flight:
+                index = todo.popleft()
+                pending[task.remote(*jobs[index])] = index
 
         def outcome(ref) -> tuple:
             try:
@@ -176,13 +208,28 @@ def _map_on_ray(fn, jobs: list[tuple], address: str | None):
                 return None, err
 
         try:
+            submit()
             while pending:
                 [ref], _ = ray.wait(list(pending), num_returns=1)
-                yield pending.pop(ref), *outcome(ref)
+                index = pending.pop(ref)
+                result, error = outcome(ref)
+                if isinstance(error, lost):
+                    if retries[index] < MAX_RESTARTS:
+                        retries[index] += 1
+                        if on_retry is not None:
+                            on_retry(index, error)
+                        todo.appendleft(index)  # first in line: its result holds up an ordered caller
+                        submit()
+                        continue
+                    error = BackendError(_lost_message(fn, index, error))
+                submit()  # the next job runs while the caller handles this one
+                yield index, result, error
         except KeyboardInterrupt:
             ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=0) if pending else ([], [])
             for ref in ready:
-                yield pending.pop(ref), *outcome(ref)
+                index, (result, error) = pending.pop(ref), outcome(ref)
+                if not isinstance(error, lost):  # a job that lost its worker did not finish
+                    yield index, result, error
             raise
         finally:
             for ref in pending:
@@ -234,6 +281,17 @@ def _play_chunk(game_name: str, net_kwargs: dict, state_dict: dict, n_games: int
     return self_play_chunk(make_game(game_name), net, n_games, play, seed)
 
 
+def _play_chunk_on_ray(game_name: str, weights: tuple, n_games: int, play: dict, seed: int) -> tuple:
+    """:func:`_play_chunk` as a Ray task: ``weights`` is ``(net_kwargs, state_dict)``, which Ray fetched from its
+    object store (the caller passed the reference :meth:`RayBackend.self_play` put there); returns the chunk's
+    examples and the id of the Ray node that played it."""
+    import ray
+
+    net_kwargs, state_dict = weights
+    return _play_chunk(game_name, net_kwargs, state_dict, n_games, play, seed), \
+        ray.get_runtime_context().get_node_id()
+
+
 class Backend(abc.ABC):
     """What a self-play backend is: somewhere to play an iteration's chunks of games, which holds workers until
     it is closed.
@@ -244,7 +302,7 @@ class Backend(abc.ABC):
     * ``name``: the backend's ``--backend`` name (one of :data:`BACKENDS`), and ``workers``, how many chunks
       it plays side by side; both are written in a run's record.
     * :meth:`self_play`: every chunk's examples, in the order of the chunks, whichever worker played which.
-    * :meth:`close`: let the workers go (processes, Ray actors, a Ray instance it started); closing twice
+    * :meth:`close`: let the workers go (processes, a Ray instance it started); closing twice
       does no harm.
 
     A backend is a context manager: ``with make_backend(...) as backend:`` closes it when the block ends,
@@ -463,66 +521,42 @@ def init_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
 
 
 def remote_error(err: BaseException) -> RemoteError | None:
-    """The one-line error for an exception raised inside a Ray task or actor (a ``RayTaskError``, whose text is
-    pages of remote traceback): the remote cause's type and first line; None for any other exception."""
+    """The one-line error for an exception raised inside a Ray task (a ``RayTaskError``, whose text is pages of
+    remote traceback): the remote cause's type and first line; None for any other exception.
+
+    A node that cannot import a module (rlcourse itself, or one of its dependencies) fails the task with Ray's
+    ``RuntimeError`` "The remote function failed to import on the worker", the ``ModuleNotFoundError`` deep in
+    its text: the line names the module and says to install rlcourse on every node."""
     ray = sys.modules.get("ray")
     if ray is None or not isinstance(err, ray.exceptions.RayTaskError):
         return None
     cause = getattr(err, "cause", None)
+    where = getattr(err, "function_name", None) or "a Ray worker"
+    missing = _MISSING_MODULE.search(f"{cause}\n{err}" if cause is not None else str(err))
+    if missing is not None:
+        return RemoteError(f"{where} failed on the Ray cluster: {missing.group(0)}: install rlcourse (and its "
+                           f"dependencies, the versions of this machine) on every node of the cluster")
     if cause is None:
         text = (str(err).strip().splitlines() or ["(no message)"])[-1]
     else:
         text = f"{type(cause).__name__}: {(str(cause).strip().splitlines() or ['(no message)'])[0]}"
-    where = getattr(err, "function_name", None) or "a Ray worker"
     return RemoteError(f"{where} failed on the Ray cluster: {text[:300]}")
 
 
-class SelfPlayWorker:
-    """A Ray actor's state: a copy of the network, refreshed when a chunk of a new iteration arrives.
-
-    A plain class, wrapped by ``ray.remote`` in :class:`RayBackend`, so that this module does not import Ray.
-    """
-
-    def __init__(self, game_name: str):
-        self.game = make_game(game_name)
-        self.net, self.version = None, None
-
-    def pid(self) -> int:
-        """The actor's process id (the fault test kills it)."""
-        return os.getpid()
-
-    def play(self, weights: list, version: int, n_games: int, play: dict, seed: int):
-        """One chunk; returns its examples and the id of the Ray node that played it.
-
-        ``weights`` is a list holding the object reference of ``(net_kwargs, state_dict)``: in a list, Ray does
-        not fetch it before the call, and the actor fetches it only when ``version`` is new to it.
-        """
-        import ray
-
-        from rlcourse.nets import PolicyValueNet  # torch, as in _play_chunk
-        from rlcourse.puct import self_play_chunk
-
-        if version != self.version:
-            net_kwargs, state_dict = ray.get(weights[0])
-            if self.net is None or self.net.kwargs != net_kwargs:
-                self.net = PolicyValueNet(**net_kwargs)
-            self.net.load_state_dict(state_dict)
-            self.version = version
-        examples = self_play_chunk(self.game, self.net, n_games, play, seed)
-        return examples, ray.get_runtime_context().get_node_id()
+_MISSING_MODULE = re.compile(r"ModuleNotFoundError: No module named '[^'\n]{1,200}'")
 
 
 class RayBackend(Backend):
-    """Self-play on ``workers`` Ray actors (one CPU each), on this machine or on the cluster at ``address``.
+    """Self-play as Ray tasks of one CPU each, at most ``workers`` at a time (so ``--workers N`` takes N CPUs of
+    the cluster), on this machine or on the cluster at ``address``.
 
-    Chunks go to whichever actor is free; their examples come back in chunk order. An actor that dies
-    mid-chunk (its process killed, its node lost) is replaced by a new one and the chunk is played again from
-    its seed, up to :data:`MAX_RESTARTS` times per chunk; then, or at once if the actor could not start (Ray's
-    ``actor_init_failed``), :meth:`self_play` raises :class:`~rlcourse.errors.BackendError`, one line naming
-    the cause. ``restarts`` counts the replacements and ``nodes`` the ids of the Ray nodes that played chunks.
-
-    The actors, not :func:`map_unordered`'s tasks, play Ray's chunks: each keeps its copy of the network from
-    one chunk to the next, and fetches new weights once per iteration.
+    Each call of :meth:`self_play` puts the network's weights in Ray's object store once (``ray.put``) and hands
+    the reference to every chunk's task, which builds the network from them (:func:`map_unordered`). A chunk
+    whose worker dies (its process killed, out of memory, its node lost) is played again from its seed, up to
+    :data:`MAX_RESTARTS` times; then :meth:`self_play` raises :class:`~rlcourse.errors.BackendError`, one line
+    naming the cause. An exception inside a chunk (a node without rlcourse, say) is raised at once, as Ray's
+    ``RayTaskError``, which :func:`remote_error` says in one line. ``restarts`` counts the chunks submitted
+    again and ``nodes`` the ids of the Ray nodes that played chunks.
     """
 
     name = "ray"
@@ -533,77 +567,29 @@ class RayBackend(Backend):
         self.ray = _import_ray(local=is_loopback(address))
         self.workers, self.address = workers, address
         self._started = init_ray(address, num_cpus=None if address else max(workers, os.cpu_count() or 1))
-        self._remote = self.ray.remote(num_cpus=1)(SelfPlayWorker)
-        self._actors: list = [None] * workers
-        self._version = 0
         self.restarts = 0
         self.nodes: set[str] = set()
 
-    def _actor(self, i: int, game_name: str):
-        if self._actors[i] is None:
-            self._actors[i] = self._remote.remote(game_name)
-        return self._actors[i]
-
-    def _submitted(self, chunk: int, worker: int) -> None:
-        """Called after chunk ``chunk`` was sent to actor ``worker`` (a hook for the fault test)."""
-
     def self_play(self, game_name: str, net, chunks: list[tuple[int, int]], play: dict) -> list[tuple]:
         """The examples of each chunk ``(n_games, seed)`` of ``chunks``, in order, played by copies of ``net``."""
-        ray = self.ray
-        lost = (ray.exceptions.RayActorError, ray.exceptions.ActorUnavailableError)
-        weights = ray.put((net.kwargs, {k: v.detach().clone() for k, v in net.state_dict().items()}))  # once
-        self._version += 1
-        results: list = [None] * len(chunks)
-        todo = collections.deque(range(len(chunks)))
-        idle = collections.deque(range(self.workers))
-        running: dict = {}  # object reference -> (chunk, actor)
-        tries = [0] * len(chunks)  # the actors each chunk has lost
-        while todo or running:
-            while todo and idle:
-                chunk, worker = todo.popleft(), idle.popleft()
-                n_games, seed = chunks[chunk]
-                ref = self._actor(worker, game_name).play.remote([weights], self._version, n_games, play, seed)
-                running[ref] = (chunk, worker)
-                self._submitted(chunk, worker)
-            [ref], _ = ray.wait(list(running), num_returns=1)
-            chunk, worker = running.pop(ref)
-            try:
-                results[chunk], node = ray.get(ref)
+        weights = self.ray.put((net.kwargs, {k: v.detach().clone() for k, v in net.state_dict().items()}))  # once
+        jobs = [(game_name, weights, n_games, play, seed) for n_games, seed in chunks]
+        results: list = [None] * len(jobs)
+        outcomes = map_unordered(_play_chunk_on_ray, jobs, self.workers, "ray", self.address,
+                                 on_retry=self._restarted)
+        with contextlib.closing(outcomes):  # an error ends the iteration: the chunks still running are cancelled
+            for index, result, error in outcomes:
+                if error is not None:
+                    raise error
+                results[index], node = result
                 self.nodes.add(node)
-            except lost as err:  # the actor is gone: a new one replays the chunk from the same seed
-                ray.kill(self._actors[worker], no_restart=True)
-                self._actors[worker] = None
-                tries[chunk] += 1
-                if getattr(err, "actor_init_failed", False) or tries[chunk] > MAX_RESTARTS:
-                    for other in running:
-                        ray.cancel(other, force=True)
-                    raise BackendError(self._cause(err, chunk, tries[chunk])) from None
-                self.restarts += 1
-                todo.appendleft(chunk)
-            idle.append(worker)
         return results
 
-    @staticmethod
-    def _cause(err: BaseException, chunk: int, tries: int) -> str:
-        """One line on why self-play stopped: the actor's error, with what to check."""
-        lines = [line.strip() for line in str(err).splitlines() if line.strip()]
-        remote = next((line for line in reversed(lines) if ("Error" in line or "error" in line) and
-                       not line.startswith(("File ", "The actor died"))), lines[-1] if lines else type(err).__name__)
-        if getattr(err, "actor_init_failed", False):
-            return (f"a Ray self-play actor could not start ({remote}); check that every node of the cluster has "
-                    f"rlcourse and its dependencies installed")
-        return (f"self-play chunk {chunk} lost its Ray actor {tries} times (the last time: {remote}); stopped "
-                f"after {MAX_RESTARTS} replacements: check the nodes' memory and logs")
-
-    def pids(self) -> list[int | None]:
-        """The process id of each actor started so far (None for one not started)."""
-        return [None if a is None else self.ray.get(a.pid.remote()) for a in self._actors]
+    def _restarted(self, index: int, error: BaseException) -> None:
+        """:func:`map_unordered`'s ``on_retry``: chunk ``index`` lost its worker and is submitted again."""
+        self.restarts += 1
 
     def close(self) -> None:
-        for actor in self._actors:
-            if actor is not None:
-                self.ray.kill(actor)
-        self._actors = [None] * self.workers
         if self._started:
             self.ray.shutdown()
             self._started = False

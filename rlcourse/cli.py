@@ -272,9 +272,10 @@ def _parser() -> argparse.ArgumentParser:
     az.add_argument("--budget", type=positive_int, default=None, metavar="ITERATIONS",
                     help="self-play iterations (default: the game's preset)")
     az.add_argument("--simulations", type=positive_int, default=None, help="MCTS simulations per self-play move")
-    az.add_argument("--workers", type=positive_int, default=None, help="self-play workers (processes or Ray actors)")
+    az.add_argument("--workers", type=positive_int, default=None,
+                    help="self-play workers (processes, or Ray tasks of one CPU each)")
     az.add_argument("--backend", choices=list(BACKENDS), default="local",
-                    help="where self-play runs: this machine's processes, or Ray actors (default: %(default)s)")
+                    help="where self-play runs: this machine's processes, or Ray tasks (default: %(default)s)")
     az.add_argument("--address", default=None, metavar="ADDR",
                     help="with --backend ray, the Ray cluster to join (default: a new Ray instance on 127.0.0.1)")
     az.add_argument("--lr", type=_finite_float, default=None, help="Adam's learning rate (default: the game's preset)")

@@ -671,7 +671,8 @@ def run(p: Plan, out, todo: list[int], records: dict[int, dict] | None = None, b
     if backend != "ray" and workers == 1:
         fn = _run_here  # looks _run up at each call (a test may replace it)
     try:
-        for k, result, error in map_unordered(fn, args, workers=workers, backend=backend, address=address):
+        in_flight = None if backend == "ray" else workers  # on Ray, every run is submitted; Ray queues them
+        for k, result, error in map_unordered(fn, args, workers=in_flight, backend=backend, address=address):
             job, files = jobs[k], None
             if error is not None:  # the run's process, worker or node died: a failed run
                 record = _failed(p.algo, p.env_id, (job.seed, job.setting), error)

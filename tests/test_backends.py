@@ -1,6 +1,7 @@
 """The backends' shared contract (:class:`rlcourse.backends.Backend`: a with-block closes a backend), and the on-paper
 scaling of an AlphaZero iteration (:class:`rlcourse.backends.ScalingProjection`) against a naive schedule of the games
-on the workers. (Self-play on the backends is tested in test_alphazero.py and test_ray.py.)"""
+on the workers; the Ray path of :func:`rlcourse.backends.map_unordered` (bounded retries, at most ``workers`` tasks in
+flight) on a fake Ray. (Self-play on the backends is tested in test_alphazero.py and test_ray.py.)"""
 
 import math
 
@@ -143,109 +144,214 @@ def test_bad_worker_count_is_refused():
         ScalingProjection(games=8, game_seconds=1.0, learner_seconds=1.0).iteration_seconds(0)
 
 
-class _Lost(Exception):
-    """A fake Ray's ``RayActorError``: an actor that died (``actor_init_failed``: in its constructor)."""
+class _FakeRef:
+    """A fake Ray's object reference: the job's arguments, and which submission of them it is (0 first)."""
 
-    def __init__(self, message, actor_init_failed=False):
-        super().__init__(message)
-        self.actor_init_failed = actor_init_failed
+    def __init__(self, attempt, args):
+        self.attempt, self.args = attempt, args
 
 
 class _FakeRay:
-    """Just enough of Ray for :meth:`RayBackend.self_play`: every chunk sent to an actor fails with ``error()``,
-    or (``error`` None) returns its seed; counts the actors started and the chunks sent."""
+    """Just enough of Ray for :func:`map_unordered`'s Ray path and :class:`RayBackend`: a task's outcome is
+    ``behave(attempt, args)`` for the job's ``attempt``-th submission (0 first), an exception instance to raise
+    from ``get`` or a value to return; counts the tasks submitted per job, and the most submitted and not yet
+    back at once."""
 
     class exceptions:
-        RayActorError = _Lost
-
-        class ActorUnavailableError(Exception):
+        class RayError(Exception):
             pass
 
-    def __init__(self, error):
-        self.error, self.actors, self.sent, self.killed, self.cancelled = error, 0, 0, 0, 0
+        class RayTaskError(RayError):  # the job's own code raised
+            pass
+
+        class WorkerCrashedError(RayError):
+            pass
+
+        class OutOfMemoryError(RayError):
+            pass
+
+        class NodeDiedError(RayError):
+            pass
+
+        class LocalRayletDiedError(RayError):
+            pass
+
+        class ObjectLostError(RayError):
+            pass
+
+    def __init__(self, behave):
+        self.behave, self.submitted, self.running, self.most_running = behave, [], set(), 0
+        self.options, self.cancelled, self.put_values = None, 0, []
         fake = self
 
-        class Actor:
-            def __init__(self, game_name):
-                fake.actors += 1
-                self.play = self
+        class Task:
+            def remote(self, *args):
+                attempt = sum(1 for a in fake.submitted if a == args)
+                fake.submitted.append(args)
+                ref = _FakeRef(attempt, args)
+                fake.running.add(ref)
+                fake.most_running = max(fake.most_running, len(fake.running))
+                return ref
 
-            def remote(self, weights, version, n_games, play, seed):
-                fake.sent += 1
-                return ("ref", fake.sent, seed)
+        self.task = Task()
 
-        class Remote:
-            def remote(self, game_name):
-                return Actor(game_name)
+    def remote(self, **options):
+        self.options = options
+        return lambda fn: self.task
 
-        self.remote_class = Remote()
+    def is_initialized(self):
+        return True
 
     def put(self, value):
-        return value
+        self.put_values.append(value)
+        return ("weights", len(self.put_values))
 
-    def wait(self, refs, num_returns=1):
+    def wait(self, refs, num_returns=1, timeout=None):
         return refs[:num_returns], refs[num_returns:]
 
     def get(self, ref):
-        if self.error is None:
-            return ref[2], "node"
-        raise self.error()
-
-    def kill(self, actor, no_restart=False):
-        self.killed += 1
+        self.running.discard(ref)
+        outcome = self.behave(ref.attempt, ref.args)
+        if isinstance(outcome, BaseException):
+            raise outcome
+        return outcome
 
     def cancel(self, ref, force=False):
         self.cancelled += 1
+        self.running.discard(ref)
 
 
-def fake_ray_backend(error, workers=2):
-    """A :class:`RayBackend` on :class:`_FakeRay` (no Ray started)."""
-    backend = object.__new__(RayBackend)
-    fake = _FakeRay(error)
-    backend.ray, backend.workers, backend.address, backend._started = fake, workers, None, False
-    backend._remote, backend._actors, backend._version = fake.remote_class, [None] * workers, 0
-    backend.restarts, backend.nodes = 0, set()
-    return backend, fake
+@pytest.fixture
+def fake_ray(monkeypatch):
+    """Put a :class:`_FakeRay` in place of Ray (no Ray started); ``fake_ray(behave)`` returns it."""
+    from rlcourse import backends
+
+    def install(behave):
+        fake = _FakeRay(behave)
+        monkeypatch.setattr(backends, "_import_ray", lambda local=False: fake)
+        monkeypatch.setattr(backends, "init_ray", lambda address=None, num_cpus=None: False)
+        return fake
+
+    return install
 
 
 class _Net:
-    kwargs = {}
+    kwargs = {"channels": 4}
 
     def state_dict(self):
         return {}
 
 
-def test_a_chunk_that_always_loses_its_actor_ends_after_the_cap_in_one_line():
+def _seed_and_node(attempt, args):
+    """A chunk's task that plays nothing: its seed stands for its examples."""
+    return args[-1], f"node{args[-1] % 2}"
+
+
+def test_a_chunk_that_always_loses_its_worker_ends_after_the_cap_in_one_line(fake_ray):
     from rlcourse.backends import MAX_RESTARTS
     from rlcourse.errors import BackendError
 
-    backend, fake = fake_ray_backend(lambda: _Lost("The actor died unexpectedly before finishing this task.\n"
-                                                   "\tpid: 12\nThe actor is dead because it was killed by OOM."))
+    oom = _FakeRay.exceptions.OutOfMemoryError("Task was killed due to the node running low on memory.\n"
+                                                "Memory on the node (IP: 10.0.0.2) was 7.5GB / 8GB")
+    fake = fake_ray(lambda attempt, args: oom if args[-1] == 8 else _seed_and_node(attempt, args))
+    backend = RayBackend(workers=2)
     with pytest.raises(BackendError) as raised:
-        backend.self_play("tictactoe", _Net(), [(2, 7), (2, 8)], {})
-    message = str(raised.value)
-    assert "\n" not in message and "lost its Ray actor" in message and "killed by OOM" in message
-    assert f"{MAX_RESTARTS + 1} times" in message and "memory" in message
-    # the first chunk was played at most MAX_RESTARTS + 1 times (both workers share the work), then it stopped
-    assert fake.sent <= 2 * (MAX_RESTARTS + 1) and backend.restarts <= 2 * MAX_RESTARTS
-
-
-def test_an_actor_that_cannot_start_ends_self_play_at_once_naming_the_cause():
-    from rlcourse.errors import BackendError
-
-    init_failed = ("The actor died because of an error raised in its creation task, ray::SelfPlayWorker.__init__()"
-                   "\n  File \"x.py\", line 1, in <module>\nModuleNotFoundError: No module named 'rlcourse'")
-    backend, fake = fake_ray_backend(lambda: _Lost(init_failed, actor_init_failed=True))
-    with pytest.raises(BackendError, match=r"could not start \(ModuleNotFoundError: No module named 'rlcourse'\); "
-                                           r"check that every node"):
         backend.self_play("tictactoe", _Net(), [(2, 7), (2, 8), (2, 9)], {})
-    assert fake.actors == 2 and backend.restarts == 0  # no actor was started again
+    message = str(raised.value)
+    assert "\n" not in message
+    assert message == (f"_play_chunk_on_ray (job 1) lost its Ray worker {MAX_RESTARTS + 1} times (the last time: "
+                       f"OutOfMemoryError: Task was killed due to the node running low on memory.); stopped after "
+                       f"{MAX_RESTARTS} retries: check the nodes' memory and logs")
+    assert [args[-1] for args in fake.submitted].count(8) == MAX_RESTARTS + 1 and backend.restarts == MAX_RESTARTS
+    assert fake.options == {"num_cpus": 1, "max_retries": 0}  # Ray's own retries are off: they are unbounded for OOM
 
 
-def test_the_fake_ray_plays_every_chunk_in_order_when_nothing_fails():
-    backend, fake = fake_ray_backend(None)
+@pytest.mark.parametrize("lost", ["WorkerCrashedError", "NodeDiedError", "LocalRayletDiedError", "ObjectLostError"])
+def test_a_chunk_that_loses_its_worker_once_is_played_again_from_its_seed(fake_ray, lost):
+    error = getattr(_FakeRay.exceptions, lost)("The worker died unexpectedly while executing this task.")
+    fake = fake_ray(lambda attempt, args: error if args[-1] == 8 and attempt == 0 else _seed_and_node(attempt, args))
+    backend = RayBackend(workers=2)
     assert backend.self_play("tictactoe", _Net(), [(2, 7), (2, 8), (2, 9)], {}) == [7, 8, 9]
-    assert fake.actors == 2 and backend.restarts == 0
+    assert backend.restarts == 1 and [args[-1] for args in fake.submitted].count(8) == 2
+
+
+def test_a_chunk_whose_code_raises_is_not_retried_and_its_error_goes_on(fake_ray):
+    failed = _FakeRay.exceptions.RayTaskError("ray::_play_chunk_on_ray() ValueError: a chunk of 0 games")
+    fake = fake_ray(lambda attempt, args: failed if args[-1] == 8 else _seed_and_node(attempt, args))
+    backend = RayBackend(workers=1)
+    with pytest.raises(_FakeRay.exceptions.RayTaskError) as raised:
+        backend.self_play("tictactoe", _Net(), [(2, 7), (2, 8), (2, 9)], {})
+    assert raised.value is failed and backend.restarts == 0
+    # played once; the third chunk, submitted as the second came back, was cancelled when self-play stopped
+    assert [args[-1] for args in fake.submitted] == [7, 8, 9] and fake.cancelled == 1 and not fake.running
+
+
+def test_the_fake_ray_plays_every_chunk_in_order_with_the_weights_put_once(fake_ray):
+    fake = fake_ray(_seed_and_node)
+    backend = RayBackend(workers=2)
+    chunks = [(2, 7), (2, 8), (1, 9)]
+    assert backend.self_play("tictactoe", _Net(), chunks, {"c": 1}) == [7, 8, 9]
+    assert backend.restarts == 0 and backend.nodes == {"node0", "node1"}
+    assert fake.put_values == [({"channels": 4}, {})]  # one put for the iteration, its reference in every task
+    assert fake.submitted == [("tictactoe", ("weights", 1), n, {"c": 1}, seed) for n, seed in chunks]
+
+
+@pytest.mark.parametrize("workers", [1, 2, 3])
+def test_at_most_workers_chunks_are_submitted_and_not_back(fake_ray, workers):
+    lost = _FakeRay.exceptions.WorkerCrashedError("The worker died")
+    fake = fake_ray(lambda attempt, args: lost if attempt == 0 and args[-1] % 3 == 0 else _seed_and_node(attempt, args))
+    backend = RayBackend(workers=workers)
+    chunks = [(1, seed) for seed in range(10)]
+    assert backend.self_play("tictactoe", _Net(), chunks, {}) == list(range(10))
+    assert fake.most_running == workers and not fake.running
+    assert backend.restarts == 4  # seeds 0, 3, 6, 9, each once
+
+
+def test_a_sweep_on_ray_submits_every_run_at_once(fake_ray):
+    """``workers=None``: no cap (a sweep's runs on Ray, which queues them for free CPUs)."""
+    from rlcourse.backends import map_unordered
+
+    fake = fake_ray(lambda attempt, args: args[0] * 2)
+    assert sorted(map_unordered(abs, [(k,) for k in range(5)], workers=None, backend="ray")) == [
+        (k, 2 * k, None) for k in range(5)]
+    assert fake.most_running == 5
+
+
+def test_stopping_early_cancels_the_jobs_still_on_ray(fake_ray):
+    from rlcourse.backends import map_unordered
+
+    fake = fake_ray(lambda attempt, args: args[0])
+    outcomes = map_unordered(abs, [(k,) for k in range(6)], workers=3, backend="ray")
+    assert next(outcomes) == (0, 0, None)
+    outcomes.close()  # the caller stops: the three jobs in flight are cancelled, the others never start
+    assert fake.cancelled == 3 and len(fake.submitted) == 4
+
+
+def test_a_node_without_rlcourse_is_one_line_saying_to_install_it():
+    ray = pytest.importorskip("ray")
+    from rlcourse.backends import remote_error
+    from rlcourse.errors import RemoteError
+
+    # what Ray raises when a worker cannot unpickle the task's function (ray/_private/function_manager.py)
+    cause = RuntimeError("The remote function failed to import on the worker. This may be because needed library "
+                         "dependencies are not installed in the worker environment or cannot be found from sys.path "
+                         "['/usr/lib/python3.12', '/home/ray']:\n\nTraceback (most recent call last):\n"
+                         "  File \"/home/ray/ray/_private/function_manager.py\", line 314, in fetch\n"
+                         "ModuleNotFoundError: No module named 'rlcourse'\n")
+    err = ray.exceptions.RayTaskError("_play_chunk_on_ray", "Traceback (most recent call last):\n" * 30, cause)
+
+    class Failing(LocalBackend):
+        def self_play(self, *args, **kwargs):
+            raise err
+
+    config = alphazero.Config(iterations=1, games_per_iteration=2, simulations=2, train_steps=1, batch_size=8,
+                              channels=4, blocks=1)
+    with pytest.raises(RemoteError) as caught:
+        alphazero.train(config, backend=Failing())
+    assert str(caught.value) == ("_play_chunk_on_ray failed on the Ray cluster: ModuleNotFoundError: No module named "
+                                 "'rlcourse': install rlcourse (and its dependencies, the versions of this machine) "
+                                 "on every node of the cluster")
+    assert remote_error(ValueError("not Ray's")) is None
 
 
 def interrupt_main_thread_when(condition, poll=0.05, signum=None):

@@ -8,6 +8,7 @@ machine, and starts the instance again, so it runs last in this file.
 
 import os
 import signal
+import sys
 
 import pytest
 import torch
@@ -96,35 +97,59 @@ def test_same_checkpoints_on_every_backend_and_worker_count(ray_local, reference
     assert ray.is_initialized()  # the session's instance: the backend did not shut down what it did not start
 
 
-class KillOnce(RayBackend):
-    """Kills the process of the actor that gets the third chunk of the second iteration, once, mid-chunk."""
+def killing_once(marker, play):
+    """A chunk's task that plays its chunk, then, the first time (no file at ``marker`` yet), kills its own process
+    with SIGKILL before it can return, so that Ray reports the worker crashed and the games are lost."""
 
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.killed = None
+    def play_then_die(*args):
+        result = play(*args)
+        try:
+            open(marker, "x").close()  # the first task to get here, and only it
+        except FileExistsError:
+            return result
+        os.kill(os.getpid(), signal.SIGKILL)
 
-    def self_play(self, game_name, net, chunks, play):
-        if self._version == 1:  # the actors are idle between iterations: ask them their process ids now
-            self._pids = self.pids()
-        return super().self_play(game_name, net, chunks, play)
-
-    def _submitted(self, chunk, worker):
-        if self._version == 2 and chunk == 2 and self.killed is None:  # the chunk is on its way, not done
-            os.kill(self._pids[worker], signal.SIGKILL)
-            self.killed = self._pids[worker]
+    return play_then_die
 
 
 @pytest.mark.slow
-def test_a_killed_worker_is_replaced_and_its_games_replayed(ray_local, reference, tmp_path):
+def test_a_chunk_whose_worker_is_killed_is_played_again_with_the_same_games(ray_local, reference, tmp_path,
+                                                                            monkeypatch):
+    from rlcourse import backends
+
     ref_out, _ = reference
-    with KillOnce(workers=2) as backend:
-        train_alphazero(alphazero.Config(**SHORT, workers=2), tmp_path, eval_games=2, progress=False,
-                        backend=backend)
-        assert backend.killed is not None and backend.restarts == 1
-        assert backend.killed not in backend.pids()  # a new process took its place
-    for name in ("latest.safetensors", "policy.safetensors", "iterations/0002.safetensors"):
-        assert_same_weights(weights(tmp_path / name), weights(ref_out / name))
-    assert not list(tmp_path.glob(".*.tmp"))  # no half-written checkpoint left behind
+    marker = tmp_path / "killed"
+    # a local function: Ray sends it by value, with the marker's path, to the worker
+    monkeypatch.setattr(backends, "_play_chunk_on_ray", killing_once(str(marker), backends._play_chunk_on_ray))
+    out = tmp_path / "run"
+    with RayBackend(workers=2) as backend:
+        train_alphazero(alphazero.Config(**SHORT, workers=2), out, eval_games=2, progress=False, backend=backend)
+        assert marker.exists() and backend.restarts == 1
+    for name in ("latest.safetensors", "policy.safetensors", "iterations/0001.safetensors",
+                 "iterations/0002.safetensors"):
+        assert_same_weights(weights(out / name), weights(ref_out / name))
+    assert not list(out.glob(".*.tmp"))  # no half-written checkpoint left behind
+
+
+@pytest.mark.slow
+def test_a_task_its_worker_cannot_import_is_one_line_saying_to_install_rlcourse(ray_local, tmp_path, monkeypatch):
+    """A module on this machine's path only (as rlcourse is on a node where it is not installed): Ray's workers,
+    started with the path Ray was started with, cannot unpickle the task's function."""
+    import importlib
+
+    from rlcourse.backends import map_unordered, remote_error
+
+    (tmp_path / "only_on_the_driver.py").write_text("def double(x):\n    return 2 * x\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "only_on_the_driver", raising=False)
+    module = importlib.import_module("only_on_the_driver")
+    [(index, result, error)] = map_unordered(module.double, [(3,)], backend="ray")
+    assert (index, result) == (0, None) and isinstance(error, ray.exceptions.RayTaskError)
+    message = str(remote_error(error))
+    assert "\n" not in message and message.endswith(
+        "failed on the Ray cluster: ModuleNotFoundError: No module named 'only_on_the_driver': install rlcourse (and "
+        "its dependencies, the versions of this machine) on every node of the cluster")
+    del sys.modules["only_on_the_driver"]
 
 
 @pytest.mark.slow
