@@ -47,10 +47,9 @@ import numpy as np
 import torch
 
 from rlcourse.envs import discrete_actions, flat_observations, make_vec_env
-from rlcourse.errors import ConfigError
 from rlcourse.exploration import epsilon_greedy_action, linear_schedule
 from rlcourse.evaluation import EvaluationSchedule
-from rlcourse.learner import LearnerConfig, LearnerResult
+from rlcourse.learner import LearnerResult, ReplayConfig
 from rlcourse.nets import QNetwork
 from rlcourse.replay import ReplayBuffer, VectorRecorder
 from rlcourse.validation import check_unit_interval
@@ -121,9 +120,10 @@ def update_target(target: torch.nn.Module, online: torch.nn.Module, tau: float) 
 
 
 @dataclass
-class Config(LearnerConfig):
+class Config(ReplayConfig):
     """Hyperparameters of a DQN run (defaults: for CartPole-v1; the shared ones:
-    :class:`~rlcourse.learner.LearnerConfig`); every field is checked when the config is made."""
+    :class:`~rlcourse.learner.LearnerConfig` and :class:`~rlcourse.learner.ReplayConfig`); every field is
+    checked when the config is made."""
 
     algo: ClassVar[str] = "dqn"
     continuous_alternative: ClassVar[str | None] = "ppo"
@@ -142,19 +142,13 @@ class Config(LearnerConfig):
     eval_every: int = 2048
     """Evaluate the greedy policy every this many env steps."""
     num_envs: int = 4
-    """Envs stepped side by side."""
     buffer_size: int = 50_000
-    """Capacity of the replay buffer, in transitions (env steps)."""
     learning_starts: int = 1000
     """Env steps of pure exploration stored before the first gradient step."""
     batch_size: int = 64
-    """Transitions per gradient step, :math:`B`."""
     train_every: int = 128
-    """Env steps between two bursts of gradient steps."""
     gradient_steps: int = 64
-    """Gradient steps per burst (each on a fresh batch)."""
     tau: float = 1.0
-    r"""Target update :math:`\bar\theta \leftarrow (1 - \tau)\bar\theta + \tau\theta`; 1 is a hard copy."""
     target_every: int = 64
     """Gradient steps between two target updates (with the defaults, once per burst)."""
     double_q: bool = True
@@ -174,14 +168,9 @@ class Config(LearnerConfig):
     measure it)."""
 
     def check(self):
-        self.tau = check_unit_interval("tau", self.tau)
-        if self.tau == 0:
-            raise ConfigError("tau must be in (0, 1]: with tau 0 the target network never moves")
+        super().check()
         for name in ("eps_start", "eps_end"):
             setattr(self, name, check_unit_interval(name, getattr(self, name)))
-        if self.batch_size > self.buffer_size:
-            raise ConfigError(f"batch_size {self.batch_size} is larger than the replay buffer "
-                              f"(buffer_size {self.buffer_size}); lower it or enlarge the buffer")
 
 
 @dataclass

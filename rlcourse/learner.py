@@ -129,6 +129,40 @@ class LearnerConfig:
 
 
 @dataclass
+class ReplayConfig(LearnerConfig):
+    """The fields of a learner that trains from a replay buffer (DQN, and DDPG, TD3 and SAC through
+    :class:`rlcourse.offpolicy.OffPolicyConfig`): how it collects, stores and samples transitions, and how its
+    target networks follow. Each learner sets its own defaults."""
+
+    counts_from_zero: ClassVar[tuple[str, ...]] = ("seed", "learning_starts")
+
+    num_envs: int = 1
+    """Envs stepped side by side."""
+    buffer_size: int = 100_000
+    """Capacity of the replay buffer, in transitions (env steps)."""
+    learning_starts: int = 1000
+    """Env steps of exploration stored before the first gradient step."""
+    batch_size: int = 256
+    """Transitions per gradient step, :math:`B`."""
+    train_every: int = 64
+    """Env steps between two bursts of gradient steps."""
+    gradient_steps: int = 64
+    """Gradient steps per burst (each on a fresh batch)."""
+    tau: float = 0.005
+    r"""Target update :math:`\bar\theta \leftarrow (1 - \tau)\bar\theta + \tau\theta`; 1 is a hard copy."""
+
+    def check(self) -> None:
+        """The replay fields' checks: ``tau`` in (0, 1], and a batch no larger than the buffer; a learner that
+        adds its own checks calls this one too."""
+        self.tau = check_unit_interval("tau", self.tau)
+        if self.tau == 0:
+            raise ConfigError("tau must be in (0, 1]: with tau 0 the target networks never move")
+        if self.batch_size > self.buffer_size:
+            raise ConfigError(f"batch_size {self.batch_size} is larger than the replay buffer "
+                              f"(buffer_size {self.buffer_size}); lower it or enlarge the buffer")
+
+
+@dataclass
 class LearnerResult:
     """What a learner's run returns: the trained network and its history."""
 

@@ -33,22 +33,20 @@ import numpy as np
 import torch
 
 from rlcourse.envs import continuous_actions, flat_observations, make_vec_env
-from rlcourse.errors import ConfigError
 from rlcourse.evaluation import EvaluationSchedule
-from rlcourse.learner import LearnerConfig, LearnerResult
+from rlcourse.learner import LearnerResult, ReplayConfig
 from rlcourse.replay import ReplayBuffer, VectorRecorder
-from rlcourse.validation import check_unit_interval
 
 __all__ = ["OffPolicyConfig", "OffPolicyResult", "Batch", "polyak", "gradient_step", "burst", "run"]
 
 
 @dataclass
-class OffPolicyConfig(LearnerConfig):
-    """The fields DDPG, TD3 and SAC share (defaults: tuned for Pendulum-v1)."""
+class OffPolicyConfig(ReplayConfig):
+    """The fields DDPG, TD3 and SAC share (defaults: tuned for Pendulum-v1; the replay fields:
+    :class:`~rlcourse.learner.ReplayConfig`)."""
 
     discrete_only: ClassVar[bool] = False
     continuous_only: ClassVar[bool] = True
-    counts_from_zero: ClassVar[tuple[str, ...]] = ("seed", "learning_starts")
 
     env_id: str = "Pendulum-v1"
     lr: float = 1e-3
@@ -60,29 +58,13 @@ class OffPolicyConfig(LearnerConfig):
     total_steps: int = 20_000
     eval_every: int = 1000
     """Evaluate the deterministic action every this many env steps."""
-    num_envs: int = 1
-    """Envs stepped side by side."""
-    buffer_size: int = 100_000
-    """Capacity of the replay buffer, in transitions."""
     learning_starts: int = 1000
     """Env steps of uniformly random actions stored before the first gradient step."""
-    batch_size: int = 256
-    """Transitions per gradient step, :math:`B`."""
-    train_every: int = 64
-    """Env steps between two bursts of gradient steps."""
     gradient_steps: int = 64
     """Gradient steps per burst (each on a fresh batch); as many as ``train_every``: one per env step."""
     tau: float = 0.005
     r"""Polyak averaging of the target networks, :math:`\bar\theta \leftarrow (1 - \tau)\bar\theta + \tau\theta`,
     after each gradient step (each actor step, with a policy delay)."""
-
-    def check(self):
-        self.tau = check_unit_interval("tau", self.tau)
-        if self.tau == 0:
-            raise ConfigError("tau must be in (0, 1]: with tau 0 the target networks never move")
-        if self.batch_size > self.buffer_size:
-            raise ConfigError(f"batch_size {self.batch_size} is larger than the replay buffer "
-                              f"(buffer_size {self.buffer_size}); lower it or enlarge the buffer")
 
 
 @dataclass
