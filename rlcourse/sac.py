@@ -140,7 +140,9 @@ def temperature_loss(log_alpha: torch.Tensor, log_prob: torch.Tensor, target_ent
     return -(log_alpha * (log_prob + target_entropy).detach()).mean()
 
 
-#: Hyperparameters per env (Pendulum-v1's are the defaults).
+#: Hyperparameters per env (Pendulum-v1's are the defaults). MountainCarContinuous-v0's are the RL Zoo's without
+#: its gSDE exploration, and do not solve it: the one seed tried never reached the flag in 50,000 env steps
+#: (``benchmarks/RESULTS.md``, section ``offpolicy_seeds``).
 PRESETS = {
     "Pendulum-v1": dict(total_steps=20_000),
     "MountainCarContinuous-v0": dict(total_steps=50_000, gamma=0.9999, tau=0.01, lr=3e-4, buffer_size=50_000,
