@@ -43,7 +43,7 @@ from rlcourse.validation import (STATISTICS, check_choice, check_counts_and_flag
 if TYPE_CHECKING:
     import torch
 
-__all__ = ["LearnerConfig", "LearnerResult", "Learner", "LEARNERS", "learner", "env_learners", "field_types",
+__all__ = ["LearnerConfig", "ReplayConfig", "LearnerResult", "Learner", "LEARNERS", "learner", "env_learners", "field_types",
            "field_docs"]
 
 
