@@ -442,9 +442,9 @@ class SweepResult:
 
     def save(self, path, curves: tuple[str, ...] = ("evaluations.csv",)) -> pathlib.Path:
         """Write the records and each finished run's ``curves`` (``learning_curve.csv``, ``evaluations.csv`` or
-        both) into one JSON file at ``path``, atomically: what :func:`load_sweep` reads back, enough for :meth:`markdown`, :meth:`table` and
-        :meth:`figure` (the trained networks are not kept). A chapter loads a sweep saved so, rather than
-        spend minutes running it. Returns the path."""
+        both) into one JSON file at ``path``, atomically: what :func:`load_sweep` reads back, enough for
+        :meth:`markdown`, :meth:`table` and :meth:`figure` (the trained networks are not kept). A chapter loads
+        a sweep saved so, rather than spend minutes running it. Returns the path."""
         unknown = [name for name in curves if name not in CURVES]
         if unknown:
             raise ConfigError(f"a run's curves are {' and '.join(CURVES)}, got {unknown[0]!r}")
