@@ -722,8 +722,10 @@ class PolicyValueNet(nn.Module):
     >>> logits, value = net(torch.zeros(3, 2, 6, 7))
     >>> logits.shape, value.shape
     (torch.Size([3, 7]), torch.Size([3]))
-    >>> deep = PolicyValueNet(rows=6, cols=7, n_actions=7, channels=8, blocks=2, residual=True)
-    >>> sum(isinstance(m, nn.Conv2d) for m in deep.trunk.modules())  # the first and two per block
+    >>> deep = PolicyValueNet(rows=6, cols=7, n_actions=7, channels=8, blocks=2,
+    ...                       residual=True)
+    >>> convs = [m for m in deep.trunk.modules() if isinstance(m, nn.Conv2d)]
+    >>> len(convs)  # the first, and two per block
     5
     """
 
