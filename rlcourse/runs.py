@@ -277,9 +277,11 @@ def train_alphazero(config, out, eval_games: int = 100, progress: bool = True, c
             # The learning curve by perfect play, on positions held aside from every reported figure.
             last.update(held_aside_errors(game, result.net, config.simulations, config))
             bar.set_postfix(games=result.games_played, error=f"{last['error_alone']:.3f}", refresh=False)
-            save(out / f"latest{SUFFIX}", result.net, **record(result, iteration=last["iteration"]))
-            save(out / "iterations" / f"{last['iteration']:04d}{SUFFIX}", result.net,
-                 **record(result, iteration=last["iteration"]))
+            # the snapshot says how it did on the held-aside positions, so that a run stopped early can be compared
+            held_aside = {k: v for k, v in last.items() if k.startswith(("error_", "missed_"))}
+            kept = record(result, iteration=last["iteration"], held_aside=held_aside)
+            save(out / f"latest{SUFFIX}", result.net, **kept)
+            save(out / "iterations" / f"{last['iteration']:04d}{SUFFIX}", result.net, **kept)
 
         try:
             result = alphazero.train(config, callback=callback, initial=initial_net, backend=backend)

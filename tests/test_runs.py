@@ -124,3 +124,16 @@ def test_the_default_folder_of_a_repeated_command_moves_on_and_says_so(tmp_path,
     assert "holds a run already; pass another folder with --out, or --overwrite" in capsys.readouterr().err
     assert main([*command, "--overwrite"]) == 0  # the default folder itself, replaced
     assert len(list((tmp_path / "runs").iterdir())) == 2
+
+
+def test_every_alphazero_snapshot_records_its_held_aside_errors(tmp_path):
+    """A run stopped early can be compared with another from its snapshots alone."""
+    from rlcourse.checkpoints import load
+
+    runs.train_alphazero(alphazero.Config(iterations=2, games_per_iteration=4, simulations=4, train_steps=2,
+                                          workers=1), tmp_path, eval_games=2, progress=False)
+    for name in ("iterations/0001.safetensors", "iterations/0002.safetensors", "latest.safetensors"):
+        held_aside = load(tmp_path / name)["extra"]["held_aside"]
+        assert set(held_aside) == {"error_alone"} and 0 <= held_aside["error_alone"] <= 1  # tic-tac-toe's measure
+    first, last = (load(tmp_path / f"iterations/000{i}.safetensors")["extra"] for i in (1, 2))
+    assert (first["iteration"], last["iteration"]) == (1, 2)
