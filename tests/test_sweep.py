@@ -145,33 +145,25 @@ def test_an_ablation_runs_each_variant_on_every_seed_and_tabulates_it(tmp_path, 
 
 
 @pytest.mark.slow
-def test_an_ablation_run_again_skips_its_finished_runs_and_judges_them_by_todays_rule(tmp_path, monkeypatch):
-    calls = []
-    real_run = sweep_module._run
-
-    def run(algo, env_id, seed, setting, folder):
-        calls.append(setting)
-        return real_run(algo, env_id, seed, setting, folder)
-
-    monkeypatch.setattr(sweep_module, "_run", run)
+def test_an_ablation_run_again_skips_its_finished_runs_and_judges_them_by_todays_rule(tmp_path, trained):
     variants = {"default": {}, "unclipped": {"max_grad_norm": None}}
     first = sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [10]}, tmp_path, progress=False,
                   variants=variants)
-    assert len(calls) == 2 and not any(r["solved"] for r in first.records)
+    assert len(trained) == 2 and not any(r["solved"] for r in first.records)
     # A record written by an older rule says solved; its evaluations say otherwise, and they decide.
     record_path = tmp_path / "default" / "seed0" / "record.json"
     record = json.loads(record_path.read_text())
     record_path.write_text(json.dumps({**record, "solved": True, "steps_to_solve": 1}))
     again = sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [10]}, tmp_path, progress=False,
                   variants=variants)
-    assert len(calls) == 2  # nothing trained again
+    assert len(trained) == 2  # nothing trained again
     assert [(r["name"], r["solved"], r["steps_to_solve"]) for r in again.records] == [
         ("default", False, None), ("unclipped", False, None)]
     (tmp_path / "max_grad_norm=None" / "seed0" / "evaluations.csv").unlink()  # damaged: run again
     sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [10]}, tmp_path, progress=False, variants=variants)
-    assert calls[2:] == [{"max_episodes": 10, "max_grad_norm": None}]
+    assert [setting for _, setting in trained[2:]] == [{"max_episodes": 10, "max_grad_norm": None}]
     sweep("reinforce", "CartPole-v1", [0], {"max_episodes": [11]}, tmp_path, progress=False, variants=variants)
-    assert len(calls) == 5  # another budget is another run, in the same folders
+    assert len(trained) == 5  # another budget is another run, in the same folders
 
 
 def test_settings_that_differ_only_past_six_digits_are_two_runs(tmp_path):
@@ -275,6 +267,21 @@ def same_run(record):
 
 def without_clock(curve):
     return {k: v.tolist() for k, v in curve.items() if k not in CLOCK}
+
+
+@pytest.fixture
+def trained(monkeypatch):
+    """The ``(seed, setting)`` of every run that a sweep in this process trains, in order (a run it skips as
+    finished is not there)."""
+    calls = []
+    real_run = sweep_module._run
+
+    def run(algo, env_id, seed, setting, folder):
+        calls.append((seed, setting))
+        return real_run(algo, env_id, seed, setting, folder)
+
+    monkeypatch.setattr(sweep_module, "_run", run)
+    return calls
 
 
 @pytest.fixture
@@ -439,21 +446,13 @@ def test_a_plan_lists_the_jobs_in_the_tables_order_and_resume_finds_none_in_a_ne
 
 
 @pytest.mark.slow
-def test_a_record_holds_the_version_and_the_whole_config_and_a_mismatch_runs_again(tmp_path, monkeypatch):
+def test_a_record_holds_the_version_and_the_whole_config_and_a_mismatch_runs_again(tmp_path, trained):
     """A run finished by another version of rlcourse, or under another whole config (a changed default), is not
     taken as done: it runs again."""
     import dataclasses
 
     import rlcourse
 
-    calls = []
-    real_run = sweep_module._run
-
-    def run(algo, env_id, seed, setting, folder):
-        calls.append(seed)
-        return real_run(algo, env_id, seed, setting, folder)
-
-    monkeypatch.setattr(sweep_module, "_run", run)
     sweep("reinforce", "CartPole-v1", [0, 1], TINY, tmp_path, progress=False)
     record_path = tmp_path / "default" / "seed0" / "record.json"
     record = json.loads(record_path.read_text())
@@ -462,32 +461,24 @@ def test_a_record_holds_the_version_and_the_whole_config_and_a_mismatch_runs_aga
     assert record["config"] == json.loads(json.dumps(dataclasses.asdict(config)))  # every field, not the setting
     assert record["config"]["gamma"] == config.gamma and record["config"]["seed"] == 0
     sweep("reinforce", "CartPole-v1", [0, 1], TINY, tmp_path, progress=False)
-    assert calls == [0, 1]  # the same version and config: both skipped
+    assert [seed for seed, _ in trained] == [0, 1]  # the same version and config: both skipped
     record_path.write_text(json.dumps({**record, "version": "0.0.1"}))  # an older version's run
     other = tmp_path / "default" / "seed1" / "record.json"
     other.write_text(json.dumps({**json.loads(other.read_text()), "config": {**record["config"], "gamma": 0.5}}))
     result = sweep("reinforce", "CartPole-v1", [0, 1], TINY, tmp_path, progress=False)
-    assert calls == [0, 1, 0, 1] and [r["status"] for r in result.records] == ["ok", "ok"]
+    assert [seed for seed, _ in trained] == [0, 1, 0, 1] and [r["status"] for r in result.records] == ["ok", "ok"]
     assert json.loads(record_path.read_text())["version"] == rlcourse.__version__
     old = {k: v for k, v in json.loads(record_path.read_text()).items() if k not in ("version", "config")}
     record_path.write_text(json.dumps(old))  # a record from before records held them
     sweep("reinforce", "CartPole-v1", [0, 1], TINY, tmp_path, progress=False)
-    assert calls == [0, 1, 0, 1, 0]
+    assert [seed for seed, _ in trained] == [0, 1, 0, 1, 0]
 
 
 @pytest.mark.slow
-def test_a_sweep_with_overwrite_runs_everything_again(tmp_path, monkeypatch, capsys):
-    calls = []
-    real_run = sweep_module._run
-
-    def run(algo, env_id, seed, setting, folder):
-        calls.append(seed)
-        return real_run(algo, env_id, seed, setting, folder)
-
-    monkeypatch.setattr(sweep_module, "_run", run)
+def test_a_sweep_with_overwrite_runs_everything_again(tmp_path, trained, capsys):
     args = ["sweep", "reinforce", "--seeds", "0", "--set", "max_episodes=2", "--out", str(tmp_path), "--no-progress"]
-    assert main(args) == 0 and main(args) == 0 and calls == [0]
-    assert main([*args, "--overwrite"]) == 0 and calls == [0, 0]
+    assert main(args) == 0 and main(args) == 0 and [seed for seed, _ in trained] == [0]
+    assert main([*args, "--overwrite"]) == 0 and [seed for seed, _ in trained] == [0, 0]
     capsys.readouterr()
 
 
